@@ -1,0 +1,77 @@
+"""Kinematics and joint controller of the 3-joint planar arm (FACTS §3), robot frame.
+
+Redundancy resolution ("equal elbows"): the two distal joints bend by the same angle,
+q2 = q3 = b, and the first joint points the chain at the target. With q2 = q3 = b the reach is
+
+    |p|^2 = l1^2 + l2^2 + l3^2 + 2 (l1 l2 + l2 l3) cos b + 2 l1 l3 cos 2b,
+
+a quadratic in cos b, so the IK is closed form, smooth and differentiable (joint velocities and
+accelerations of a task-space trajectory come from `jax.jvp`). It spreads the bending over two
+joints, which keeps joint speeds lowest among the simple schedules we compared, and reproduces
+the reference's start posture (q = (-1.16, 1.31, 1.31) at (0.70, 0) vs the reference's
+(-1.16, 1.30, 1.44) at (0.65, 0)). Targets are clipped to the annulus
+[ik_min_radius_m, ik_max_radius_m] around the base, so unreachable targets never give NaN.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from airhockey_jax.config import ArmConfig
+
+
+def forward_kinematics(q: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:
+    """End-effector (mallet centre) position (..., 2) in the robot frame for joints q (..., 3)."""
+    theta = jnp.cumsum(q, axis=-1)
+    lengths = jnp.asarray(arm.link_lengths_m)
+    return jnp.stack([jnp.sum(lengths * jnp.cos(theta), -1), jnp.sum(lengths * jnp.sin(theta), -1)], -1)
+
+
+def clip_to_workspace(p: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:
+    """Radially clip a target (..., 2) into the IK annulus around the base."""
+    r = jnp.sqrt(jnp.sum(p**2, -1, keepdims=True) + 1e-12)
+    r_c = jnp.clip(r, arm.ik_min_radius_m, arm.ik_max_radius_m)
+    return p * (r_c / r)
+
+
+def inverse_kinematics(p: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:
+    """Joint angles (3,) placing the end effector at target p (2,) (clipped), equal-elbow branch."""
+    l1, l2, l3 = arm.link_lengths_m
+    p = clip_to_workspace(p, arm)
+    r2 = jnp.sum(p**2)
+    a = 4.0 * l1 * l3
+    b = 2.0 * l2 * (l1 + l3)
+    c = l1**2 + l2**2 + l3**2 - 2.0 * l1 * l3 - r2
+    disc = jnp.maximum(b * b - 4.0 * a * c, 0.0)
+    cos_b = jnp.clip((-b + jnp.sqrt(disc)) / (2.0 * a), -1.0 + 1e-7, 1.0 - 1e-7)
+    bend = jnp.arccos(cos_b)
+    psi = jnp.arctan2(l2 * jnp.sin(bend) + l3 * jnp.sin(2 * bend), l1 + l2 * cos_b + l3 * jnp.cos(2 * bend))
+    q1 = jnp.arctan2(p[1], p[0]) - psi
+    return jnp.stack([q1, bend, bend])
+
+
+def joint_torque(
+    q: jnp.ndarray,
+    qd_filt: jnp.ndarray,
+    q_des: jnp.ndarray,
+    qd_des: jnp.ndarray,
+    qdd_des: jnp.ndarray,
+    mass_matrix: jnp.ndarray,
+    bias: jnp.ndarray,
+    arm: ArmConfig,
+) -> jnp.ndarray:
+    """Reference controller (FACTS §3): tau = Kp (q_d - q) + Kd (qd_d - qd_f) + M(q) qdd_d + bias.
+
+    The commanded velocity is clipped to the joint velocity limits and the torque to the
+    torque limits.
+    """
+    vmax = jnp.asarray(arm.joint_velocity_limit_radps)
+    qd_des = jnp.clip(qd_des, -vmax, vmax)
+    tau = (
+        jnp.asarray(arm.kp_Nmprad) * (q_des - q)
+        + jnp.asarray(arm.kd_Nmsprad) * (qd_des - qd_filt)
+        + mass_matrix @ qdd_des
+        + bias
+    )
+    tmax = jnp.asarray(arm.torque_limit_Nm)
+    return jnp.clip(tau, -tmax, tmax)

@@ -1,0 +1,224 @@
+"""The air-hockey task as a functional environment on MuJoCo MJX (gymnax / Brax style).
+
+    env = AirHockeyEnv(EnvConfig())
+    obs, state = env.reset(key, task)
+    obs, state, reward, done, info = env.step(state, action, task)
+
+`state` (`EnvState`) and `task` (`TaskParams`) are pytrees, so both functions `vmap` over a
+batch of lanes and over conditions. One `step` is one 50 Hz control step: the action
+(0 = home, 1 = forward) re-plans the motion primitive if it changed, then 20 physics substeps at
+1 kHz each sample the spline, run the IK and the joint controller and step MJX.
+
+Episode end (all documented in the README): success (paper Eq. 2, first case); the time limit
+`EnvConfig.time_limit_s`; or the puck can no longer be reached: it left the table through a
+goal mouth, or it is beyond the arm's workspace (`ik_max_radius_m` plus the contact distance),
+moving away from the base and too slow to coast past the success line.
+"""
+
+from __future__ import annotations
+
+import math
+
+import chex
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from airhockey_jax import arm as arm_lib
+from airhockey_jax import primitives
+from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig, table_bounds_robot
+from airhockey_jax.table import make_model
+
+N_OBS = 6  # (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame
+
+
+@chex.dataclass
+class TaskParams:
+    """Puck start distribution of one condition, robot frame (vmappable over conditions).
+
+    Start x is uniform in [x_m - x_window_m / 2, x_m + x_window_m / 2], start y is y_m, the
+    speed is uniform in [speed_min_mps, speed_max_mps] along heading_rad (0 = +x).
+    """
+
+    x_m: jnp.ndarray
+    y_m: jnp.ndarray
+    x_window_m: jnp.ndarray
+    speed_min_mps: jnp.ndarray
+    speed_max_mps: jnp.ndarray
+    heading_rad: jnp.ndarray
+
+
+def make_task(
+    cfg: EnvConfig,
+    x_m: float = 1.0,
+    y_m: float = 0.0,
+    x_window_m: float = 0.0,
+    speed_min_mps: float = 0.0,
+    speed_max_mps: float = 0.0,
+    heading_rad: float = -math.pi / 2,
+) -> TaskParams:
+    """A validated `TaskParams`; raises `ConfigError` for a start outside the table or bad speeds."""
+    x_lo, x_hi, y_lo, y_hi = table_bounds_robot(cfg.table)
+    r = cfg.table.puck_radius_m
+    if x_window_m < 0:
+        raise ConfigError(f"x_window_m must be >= 0, got {x_window_m}")
+    if speed_min_mps < 0 or speed_max_mps < 0:
+        raise ConfigError(f"speeds must be >= 0, got [{speed_min_mps}, {speed_max_mps}]")
+    if speed_min_mps > speed_max_mps:
+        raise ConfigError(f"speed range has min > max: [{speed_min_mps}, {speed_max_mps}] m/s")
+    xa, xb = x_m - x_window_m / 2, x_m + x_window_m / 2
+    if not (x_lo + r <= xa and xb <= x_hi - r and y_lo + r <= y_m <= y_hi - r):
+        raise ConfigError(
+            f"puck start x in [{xa:.3f}, {xb:.3f}], y = {y_m:.3f} m (robot frame) is outside the table: "
+            f"the puck centre must stay in x [{x_lo + r:.3f}, {x_hi - r:.3f}], y [{y_lo + r:.3f}, {y_hi - r:.3f}]"
+        )
+    f = lambda v: jnp.asarray(v, jnp.float32)
+    return TaskParams(x_m=f(x_m), y_m=f(y_m), x_window_m=f(x_window_m), speed_min_mps=f(speed_min_mps),
+                      speed_max_mps=f(speed_max_mps), heading_rad=f(heading_rad))
+
+
+@chex.dataclass
+class EnvState:
+    data: mjx.Data
+    plan: primitives.Plan
+    action: jnp.ndarray  # int32, the primitive being executed
+    qd_filt: jnp.ndarray  # (3,) filtered joint velocity of the controller, rad/s
+    step: jnp.ndarray  # int32, control steps since reset
+
+
+class AirHockeyEnv:
+    """Functional environment. Holds only the static, config-derived MJX model."""
+
+    def __init__(self, cfg: EnvConfig):
+        cfg.validate()
+        self.cfg = cfg
+        self.mj_model = make_model(cfg)
+        self.mjx_model = mjx.put_model(self.mj_model)
+        self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
+        q0 = self.home_q if cfg.arm.initial_joint_pos_rad is None else np.asarray(cfg.arm.initial_joint_pos_rad)
+        d = mujoco.MjData(self.mj_model)  # initial kinematics and mass matrix from plain MuJoCo
+        d.qpos[:3] = q0
+        mujoco.mj_forward(self.mj_model, d)
+        self._data0 = mjx.put_data(self.mj_model, d)
+        self._targets, self._durations = primitives.targets(cfg.primitives)
+
+    # ------------------------------------------------------------------ reset
+    def reset_to(self, puck_xy, puck_vxy):
+        """Episode start with the puck at `puck_xy` (robot frame, m) moving at `puck_vxy` (m/s)."""
+        puck_xy = jnp.asarray(puck_xy, jnp.float32)
+        d = self._data0
+        qpos = d.qpos.at[3:5].set(puck_xy - jnp.array([-ROBOT_BASE_WORLD_X_M, 0.0]))
+        qvel = d.qvel.at[3:5].set(jnp.asarray(puck_vxy, jnp.float32))
+        d = d.replace(qpos=qpos, qvel=qvel)
+        ee = arm_lib.forward_kinematics(d.qpos[:3], self.cfg.arm)
+        state = EnvState(
+            data=d,
+            plan=primitives.hold(ee, self.cfg.primitives.home_duration_s),
+            action=jnp.zeros((), jnp.int32),
+            qd_filt=jnp.zeros(3, jnp.float32),
+            step=jnp.zeros((), jnp.int32),
+        )
+        return self.observation(state), state
+
+    def sample_puck(self, key, task: TaskParams):
+        """Puck start (xy, vxy) drawn from the condition's distribution."""
+        kx, kv = jax.random.split(key)
+        x = task.x_m + (jax.random.uniform(kx) - 0.5) * task.x_window_m
+        speed = jax.random.uniform(kv, minval=task.speed_min_mps, maxval=task.speed_max_mps)
+        v = speed * jnp.stack([jnp.cos(task.heading_rad), jnp.sin(task.heading_rad)])
+        return jnp.stack([x, task.y_m]), v
+
+    def reset(self, key, task: TaskParams):
+        return self.reset_to(*self.sample_puck(key, task))
+
+    # ------------------------------------------------------------------- step
+    def observation(self, state: EnvState) -> jnp.ndarray:
+        """The paper's 6 observed variables (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame."""
+        d = state.data
+        puck = d.qpos[3:5] + jnp.array([-ROBOT_BASE_WORLD_X_M, 0.0])
+        ee = arm_lib.forward_kinematics(d.qpos[:3], self.cfg.arm)
+        return jnp.concatenate([puck, d.qvel[3:5], ee])
+
+    def _substep(self, carry, _):
+        data, plan, qd_filt = carry
+        arm = self.cfg.arm
+        q_d, qd_d, qdd_d = primitives.joint_command(plan, plan.elapsed_s, arm)
+        mass = mjx.full_m(self.mjx_model, data)[:3, :3]
+        tau = arm_lib.joint_torque(data.qpos[:3], qd_filt, q_d, qd_d, qdd_d, mass, data.qfrc_bias[:3], arm)
+        data = mjx.step(self.mjx_model, data.replace(ctrl=tau))
+        k = arm.velocity_filter_new
+        qd_filt = k * data.qvel[:3] + (1.0 - k) * qd_filt
+        plan = plan.replace(elapsed_s=plan.elapsed_s + self.cfg.table.timestep_s)
+        return (data, plan, qd_filt), None
+
+    def step(self, state: EnvState, action, task: TaskParams | None = None):
+        """One 50 Hz control step. Returns (obs, state, reward, done, info)."""
+        del task  # the dynamics do not depend on the condition
+        action = jnp.asarray(action, jnp.int32)
+        new_plan = primitives.replan(state.plan, self._targets[action], self._durations[action], self.cfg.arm)
+        changed = action != state.action
+        plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)
+        (data, plan, qd_filt), _ = jax.lax.scan(
+            self._substep, (state.data, plan, state.qd_filt), None, length=self.cfg.n_substeps
+        )
+        state = EnvState(data=data, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
+        obs = self.observation(state)
+        reward, success, dist = self.reward(obs)
+        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        done = success | (state.step >= self.cfg.max_steps) | self.unreachable(obs) | ~finite
+        info = {"success": success, "distance_m": dist, "finite": finite}
+        return obs, state, reward, done, info
+
+    def reward(self, obs):
+        """Paper Eq. 2: (reward, success, mallet-puck distance d)."""
+        rc = self.cfg.reward
+        dist = jnp.linalg.norm(obs[4:6] - obs[0:2])
+        success = (obs[0] > rc.success_x_m) & (obs[2] > rc.success_vx_mps)
+        reward = jnp.where(
+            success, rc.success_reward,
+            jnp.where(dist <= rc.contact_distance_m, rc.contact_gain_per_mps * obs[2], rc.step_penalty),
+        )
+        return reward, success, dist
+
+    def unreachable(self, obs):
+        """Puck in a goal, or beyond the arm's workspace, moving away and too slow to coast to success.
+
+        Coasting with the slide damping c and puck mass m, v_x falls linearly with distance:
+        v_x(x) = v_x - (c / m) (x - x_p), so it can still succeed iff
+        v_x - (c / m) max(x_success - x_p, 0) > v_success.
+        """
+        t, rc = self.cfg.table, self.cfg.reward
+        x_lo, x_hi, _, _ = table_bounds_robot(t)
+        in_goal = (obs[0] < x_lo) | (obs[0] > x_hi)
+        r = jnp.linalg.norm(obs[0:2])
+        beyond = r > self.cfg.arm.ik_max_radius_m + rc.contact_distance_m
+        moving_away = jnp.dot(obs[0:2], obs[2:4]) >= 0.0
+        decay_per_s = t.puck_damping_Nspm / t.puck_mass_kg
+        can_coast = obs[2] - decay_per_s * jnp.maximum(rc.success_x_m - obs[0], 0.0) > rc.success_vx_mps
+        return in_goal | (beyond & moving_away & ~can_coast)
+
+
+def rollout(env: AirHockeyEnv, state: EnvState, policy, task: TaskParams | None = None, n_steps: int | None = None):
+    """Run `policy(obs, t) -> action` from `state` for one episode (jit-able, fixed length).
+
+    Steps after the episode ended are frozen and masked. Returns a dict of per-step arrays:
+    obs (after the step), action, reward, done, success, valid (step belongs to the episode).
+    """
+    n_steps = env.cfg.max_steps if n_steps is None else n_steps
+    obs0 = env.observation(state)
+
+    def body(carry, t):
+        obs, state, ended = carry
+        action = policy(obs, t)
+        obs2, state2, reward, done, info = env.step(state, action, task)
+        keep = lambda new, old: jnp.where(ended, old, new)
+        state2 = jax.tree.map(keep, state2, state)
+        obs2 = keep(obs2, obs)
+        out = dict(obs=obs2, action=action, reward=jnp.where(ended, 0.0, reward), done=done & ~ended,
+                   success=info["success"] & ~ended, valid=~ended, finite=info["finite"] | ended)
+        return (obs2, state2, ended | done), out
+
+    _, traj = jax.lax.scan(body, (obs0, state, jnp.zeros((), bool)), jnp.arange(n_steps))
+    return traj
