@@ -28,10 +28,10 @@ def forward_kinematics(q: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:
 
 
 def clip_to_workspace(p: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:
-    """Radially clip a target (..., 2) into the IK annulus around the base."""
+    """Radially clip a target (..., 2) into the IK annulus around the base (+x for the origin)."""
     r = jnp.sqrt(jnp.sum(p**2, -1, keepdims=True) + 1e-12)
-    r_c = jnp.clip(r, arm.ik_min_radius_m, arm.ik_max_radius_m)
-    return p * (r_c / r)
+    direction = jnp.where(r > 1e-5, p / r, jnp.array([1.0, 0.0], p.dtype))
+    return direction * jnp.clip(r, arm.ik_min_radius_m, arm.ik_max_radius_m)
 
 
 def inverse_kinematics(p: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:

@@ -78,10 +78,9 @@ class ArmConfig:
     kd_Nmsprad: Tuple[float, float, float] = (60.0, 20.0, 4.0)
     velocity_filter_new: float = 0.274  # qd_f <- 0.274 qd + 0.726 qd_f (reference controller)
     # Inverse kinematics: targets are clipped to this annulus around the base (robot frame).
-    # Near full stretch (1.43 m) dq/dr diverges, so 1.30 m keeps joint speeds within limits.
+    # Near full stretch (1.43 m) dq/dr diverges; 1.25 m keeps joint 2 within its speed limit.
     ik_min_radius_m: float = 0.30
-    ik_max_radius_m: float = 1.30
-    ik_newton_iterations: int = 8
+    ik_max_radius_m: float = 1.25
     initial_joint_pos_rad: Optional[Tuple[float, float, float]] = None  # None: IK of home target
 
     @property
@@ -99,15 +98,16 @@ class ArmConfig:
 class PrimitiveConfig:
     """Two motion primitives (paper Methods): task-space quintic splines to fixed targets.
 
-    The paper gives no durations. 0.8 s for the 0.6 m home->forward stroke keeps the commanded
-    joint speeds of the IK below the reference limits (joint 2 is the binding one) while the
-    mallet still passes x = 0.92 m (a puck at 1.0 m) at about 1.3 m/s.
+    The paper gives no durations. 0.85 s for the 0.55 m home->forward stroke (to the clipped
+    target at 1.25 m) is about the shortest that keeps the commanded joint speeds of the IK
+    below the reference limits (joint 2 binds, near full stretch), and the mallet still passes
+    x = 0.92 m (a puck at 1.0 m) at about 1.2 m/s, enough to send the puck past 1.5 m.
     """
 
     home_xy_m: Tuple[float, float] = (0.70, 0.0)  # action 0, robot frame
     forward_xy_m: Tuple[float, float] = (1.50, 0.0)  # action 1, robot frame (beyond reach)
-    home_duration_s: float = 0.8
-    forward_duration_s: float = 0.8
+    home_duration_s: float = 0.85
+    forward_duration_s: float = 0.85
 
     def validate(self) -> None:
         _check(self.home_duration_s > 0 and self.forward_duration_s > 0,

@@ -46,7 +46,7 @@ def hold(p: jnp.ndarray, duration_s: float) -> Plan:
 
 def position(plan: Plan, s: jnp.ndarray) -> jnp.ndarray:
     """Commanded task-space position at plan time s (held after the duration)."""
-    s = jnp.clip(s, 0.0, plan.duration_s)
+    s = jnp.where(s < plan.duration_s, s, plan.duration_s)  # not clip: its derivative is 1/2 at the ends
     out = plan.coef[5]
     for k in range(4, -1, -1):  # Horner; s**0 would have a NaN derivative at s = 0
         out = out * s + plan.coef[k]

@@ -1,0 +1,153 @@
+"""Arm kinematics, primitives and the task: scripted policies, joint limits, bad parameters."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from airhockey_jax import arm as arm_lib
+from airhockey_jax import primitives
+from airhockey_jax.config import ConfigError, EnvConfig
+from airhockey_jax.env import AirHockeyEnv, make_task, rollout
+
+
+def test_ik_round_trip_over_workspace(env_cfg):
+    arm = env_cfg.arm
+    r = np.linspace(arm.ik_min_radius_m, arm.ik_max_radius_m, 40)
+    ang = np.linspace(-1.2, 1.2, 41)
+    p = np.stack(np.meshgrid(r, ang), -1).reshape(-1, 2)
+    p = np.stack([p[:, 0] * np.cos(p[:, 1]), p[:, 0] * np.sin(p[:, 1])], -1)
+    q = jax.vmap(lambda t: arm_lib.inverse_kinematics(t, arm))(jnp.asarray(p, jnp.float32))
+    np.testing.assert_allclose(np.asarray(arm_lib.forward_kinematics(q, arm)), p, atol=2e-5)
+    assert np.all(np.abs(np.asarray(q)) <= np.asarray(arm.joint_range_rad))
+
+
+def test_ik_unreachable_targets_clip_without_nan(env_cfg):
+    arm = env_cfg.arm
+    targets = jnp.array([[1.50, 0.0], [3.0, 2.0], [0.0, 0.0], [0.05, -0.01], [-2.0, 0.1]])
+    q = jax.vmap(lambda t: arm_lib.inverse_kinematics(t, arm))(targets)
+    assert np.all(np.isfinite(np.asarray(q)))
+    ee = np.asarray(arm_lib.forward_kinematics(q, arm))
+    radius = np.linalg.norm(ee, axis=1)
+    assert np.all(radius >= arm.ik_min_radius_m - 1e-5) and np.all(radius <= arm.ik_max_radius_m + 1e-5)
+    # the forward target lands on the workspace boundary along its own direction
+    np.testing.assert_allclose(ee[0], [arm.ik_max_radius_m, 0.0], atol=1e-5)
+    # derivatives are finite too (the controller uses jvp of the IK)
+    jac = jax.vmap(jax.jacfwd(lambda t: arm_lib.inverse_kinematics(t, arm)))(targets)
+    assert np.all(np.isfinite(np.asarray(jac)))
+
+
+def test_quintic_boundary_conditions():
+    p0, v0, a0 = jnp.array([0.7, 0.0]), jnp.array([0.3, -0.1]), jnp.array([1.0, 0.5])
+    p1 = jnp.array([1.3, 0.05])
+    plan = primitives.quintic(p0, v0, a0, p1, 0.8)
+    for s, (p, v, a) in [(0.0, (p0, v0, a0)), (0.8, (p1, 0 * p1, 0 * p1))]:
+        got = primitives.task_state(plan, jnp.float32(s - 1e-6 if s else 0.0))
+        np.testing.assert_allclose(np.asarray(got[0]), np.asarray(p), atol=1e-5)
+        np.testing.assert_allclose(np.asarray(got[1]), np.asarray(v), atol=1e-3)
+        np.testing.assert_allclose(np.asarray(got[2]), np.asarray(a), atol=2e-2)
+    # held after the duration
+    np.testing.assert_allclose(np.asarray(primitives.position(plan, jnp.float32(2.0))), np.asarray(p1), atol=1e-6)
+
+
+def test_replan_is_continuous(env_cfg):
+    plan = primitives.quintic(jnp.array([0.7, 0.0]), jnp.zeros(2), jnp.zeros(2), jnp.array([1.3, 0.0]), 0.8)
+    plan = plan.replace(elapsed_s=jnp.float32(0.3))
+    new = primitives.replan(plan, jnp.array([0.7, 0.0]), jnp.float32(0.8), env_cfg.arm)
+    for a, b in zip(primitives.task_state(plan, plan.elapsed_s), primitives.task_state(new, new.elapsed_s)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-4)
+
+
+def _episodes(env, task, policy, keys):
+    def one(key):
+        _, state = env.reset(key, task)
+        return rollout(env, state, policy, task)
+
+    return jax.jit(jax.vmap(one))(keys)
+
+
+def _timed_forward(lead_s):
+    """Scripted policy: forward once the puck is due at the centre line within lead_s."""
+
+    def policy(obs, t):
+        eta = jnp.abs(obs[1]) / jnp.maximum(jnp.abs(obs[3]), 1e-3)
+        return (eta <= lead_s).astype(jnp.int32)
+
+    return policy
+
+
+@pytest.fixture(scope="module")
+def moving_runs(env, env_cfg):
+    """Lateral launches at 1.0..1.5 m/s: timed forward, always home, random switching."""
+    task = make_task(env_cfg, x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
+    keys = jax.random.split(jax.random.key(3), 6)
+    timed = _episodes(env, task, _timed_forward(0.36), keys)
+    home = _episodes(env, task, lambda o, t: jnp.int32(0), keys)
+    rand = _episodes(env, task, lambda o, t: jax.random.bernoulli(jax.random.fold_in(jax.random.key(7), t)).astype(jnp.int32), keys)
+    return jax.device_get((timed, home, rand))
+
+
+def test_scripted_policy_hits_moving_puck_and_home_never(moving_runs):
+    timed, home, _ = moving_runs
+    assert np.asarray(timed["success"]).any(-1).all()
+    assert not np.asarray(home["success"]).any()
+    # an always-home episode runs to the time limit with the step penalty only
+    assert np.asarray(home["valid"]).all()
+
+
+def test_scripted_policy_hits_stationary_puck(env, env_cfg):
+    task = make_task(env_cfg, x_m=1.0)
+    runs = jax.device_get(_episodes(env, task, _timed_forward(0.36), jax.random.split(jax.random.key(0), 2)))
+    success = np.asarray(runs["success"])
+    assert success.any(-1).all()
+    step = int(np.argmax(success[0]))
+    # reward of the success step is Eq. 2's +20, and the episode ends there
+    assert runs["reward"][0, step] == pytest.approx(20.0)
+    assert not runs["valid"][0, step + 1:].any()
+
+
+def test_joint_limits_hold_under_both_primitives(env, env_cfg, moving_runs):
+    timed, home, rand = moving_runs
+    lim = np.asarray(env_cfg.arm.joint_range_rad)
+
+    def joints(run):
+        ee = run["obs"][..., 4:6]
+        return np.asarray(jax.vmap(jax.vmap(lambda p: arm_lib.inverse_kinematics(p, env_cfg.arm)))(ee))
+
+    # observation holds the end effector; check the joint angles through a direct rollout too
+    _, state = env.reset_to(jnp.array([1.0, 0.3]), jnp.zeros(2))
+    actions = jnp.array(([1] * 25 + [0] * 25) * 2, jnp.int32)
+
+    def body(s, a):
+        _, s, _, _, _ = env.step(s, a)
+        return s, (s.data.qpos[:3], s.data.qvel[:3])
+
+    q, qd = jax.jit(lambda s: jax.lax.scan(body, s, actions))(state)[1]
+    q, qd = np.asarray(q), np.asarray(qd)
+    assert np.all(np.abs(q) < lim)
+    # full strokes stay within the reference joint velocity limits (+5 % tracking overshoot)
+    assert np.all(np.abs(qd) < 1.05 * np.asarray(env_cfg.arm.joint_velocity_limit_radps))
+    for run in (timed, home, rand):
+        assert np.all(np.abs(joints(run)) < lim)
+        assert np.isfinite(run["obs"]).all()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(speed_min_mps=1.5, speed_max_mps=1.0), "min > max"),
+        (dict(x_m=3.0), "outside the table"),
+        (dict(x_m=1.0, y_m=0.55), "outside the table"),
+        (dict(x_m=0.56), "outside the table"),
+        (dict(x_window_m=-0.1), "x_window_m"),
+        (dict(speed_min_mps=-1.0, speed_max_mps=1.0), "speeds"),
+    ],
+)
+def test_bad_task_params_rejected(env_cfg, kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        make_task(env_cfg, **kwargs)
+
+
+def test_negative_time_limit_rejected():
+    with pytest.raises(ConfigError, match="time_limit_s"):
+        AirHockeyEnv(EnvConfig(time_limit_s=-1.0))
