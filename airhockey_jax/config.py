@@ -157,3 +157,98 @@ def table_bounds_robot(table: TableConfig) -> Tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of the playing area in the robot frame, metres."""
     cx = -ROBOT_BASE_WORLD_X_M
     return (cx - table.half_length_m, cx + table.half_length_m, -table.half_width_m, table.half_width_m)
+
+
+@dataclasses.dataclass(frozen=True)
+class EncoderConfig:
+    """Population encoder (paper Methods, Input layer; FACTS §5).
+
+    Each of the 6 observed variables drives n_per_variable Gaussian-tuned generators whose
+    centres span the variable's range; the tuning width is width_factor times the centre
+    spacing. Positions use the table extents (robot frame). Velocities use [-v, v] with v the
+    condition's maximum speed (the paper's adaptive precision), at least min_velocity_range_mps,
+    unless velocity_range_mps fixes it.
+    """
+
+    n_per_variable: int = 10
+    peak_rate_hz: float = 140.0
+    width_factor: float = 1.0
+    phase: float = 0.5  # regular trains: spike k at (k + 1 - phase) / rate within each window
+    velocity_range_mps: Optional[float] = None
+    min_velocity_range_mps: float = 1.0
+
+    def validate(self) -> None:
+        _check(self.n_per_variable >= 2, "encoder.n_per_variable must be >= 2")
+        _check(0 < self.peak_rate_hz <= 1000.0, "encoder.peak_rate_hz must be in (0, 1000] (1 kHz steps)")
+        _check(self.width_factor > 0, "encoder.width_factor must be positive")
+        _check(0 <= self.phase < 1, "encoder.phase must be in [0, 1)")
+        _check(self.velocity_range_mps is None or self.velocity_range_mps > 0, "encoder.velocity_range_mps must be positive")
+
+
+@dataclasses.dataclass(frozen=True)
+class ReservoirConfig:
+    """DYNAP-SE-like AdEx reservoir (FACTS §5). Currents in pA, times in ms."""
+
+    n_neurons: int = 1020
+    fan_in: int = 8  # random input connections per neuron
+    max_multiplicity: int = 4  # integer weight multiplicity 1..max
+    dt_ms: float = 1.0
+    tau_mem_ms: float = 20.0
+    tau_syn_ms: float = 10.0
+    tau_ahp_ms: float = 50.0
+    refractory_ms: float = 2.0
+    gain_ratio: float = 3.0  # I_gain / I_tau
+    weight_pA: float = 60.0  # DPI jump per input spike and unit multiplicity
+    dc_pA: float = 0.0
+    threshold_pA: float = 1000.0  # spike when I_mem crosses it
+    reset_pA: float = 0.0
+    feedback_gain: float = 2.0  # positive (exponential-like) feedback amplitude, relative to I_mem
+    feedback_threshold_pA: float = 600.0
+    feedback_norm_pA: float = 60.0
+    ahp_jump_pA: float = 40.0  # adaptation current added per output spike
+    mismatch_cv: float = 0.2  # multiplicative Gaussian device mismatch, per neuron and parameter
+    noise_pA: float = 0.0  # std of white current noise per 1 ms step (0 = deterministic)
+
+    def validate(self) -> None:
+        _check(self.n_neurons >= 1, f"reservoir.n_neurons must be >= 1, got {self.n_neurons}")
+        _check(1 <= self.fan_in, "reservoir.fan_in must be >= 1")
+        _check(self.max_multiplicity >= 1, "reservoir.max_multiplicity must be >= 1")
+        for name in ("dt_ms", "tau_mem_ms", "tau_syn_ms", "tau_ahp_ms", "gain_ratio", "threshold_pA"):
+            _check(getattr(self, name) > 0, f"reservoir.{name} must be positive")
+        _check(self.refractory_ms >= 0 and self.mismatch_cv >= 0 and self.noise_pA >= 0,
+               "reservoir.refractory_ms, mismatch_cv and noise_pA must be >= 0")
+        _check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
+
+
+@dataclasses.dataclass(frozen=True)
+class ReadoutConfig:
+    """Readout and e-prop learning (paper Eq. 1; FACTS §5)."""
+
+    n_actions: int = 2
+    filter_frames: float = 2.0  # s <- exp(-1 / filter_frames) s + counts, per control step
+    init_std: float = 0.01
+    learning_rate: float = 2.5e-7  # plain SGD at 1020 neurons; scale ~1/N_neurons
+    gamma: float = 0.998  # eligibility trace decay per control step
+    trials_per_update: int = 2
+    optimizer: str = "sgd"  # "sgd" (Eq. 1) or "adam"
+
+    def validate(self) -> None:
+        _check(self.n_actions == 2, "readout.n_actions must be 2 (home, forward)")
+        _check(self.filter_frames > 0, "readout.filter_frames must be positive")
+        _check(self.learning_rate > 0, f"readout.learning_rate must be positive, got {self.learning_rate}")
+        _check(0 <= self.gamma <= 1, "readout.gamma must be in [0, 1]")
+        _check(self.trials_per_update >= 1, "readout.trials_per_update must be >= 1")
+        _check(self.optimizer in ("sgd", "adam"), f"readout.optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
+        _check(self.init_std >= 0, "readout.init_std must be >= 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentConfig:
+    encoder: EncoderConfig = EncoderConfig()
+    reservoir: ReservoirConfig = ReservoirConfig()
+    readout: ReadoutConfig = ReadoutConfig()
+
+    def validate(self) -> None:
+        self.encoder.validate()
+        self.reservoir.validate()
+        self.readout.validate()

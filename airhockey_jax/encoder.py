@@ -1,0 +1,57 @@
+"""Population encoder: 6 variables x 10 Gaussian-tuned regular spike generators (paper Methods).
+
+For variable v with range [lo, hi] and n generators, centre j is c_j = lo + j (hi - lo) / (n - 1),
+the tuning width sigma = width_factor (hi - lo) / (n - 1), and the rate is
+
+    rate_j(x) = peak_rate * exp(-(clip(x, lo, hi) - c_j)^2 / (2 sigma^2)).
+
+Spike trains are deterministic and regular, as the DYNAP-SE FPGA generators replay them: over
+each control window, generator j has emitted floor(rate_j t + phase) spikes by time t.
+"""
+
+from __future__ import annotations
+
+import chex
+import jax.numpy as jnp
+
+from airhockey_jax.config import EncoderConfig, TableConfig, table_bounds_robot
+
+
+@chex.dataclass
+class EncoderParams:
+    """Per-variable ranges (6,) of one condition; vmappable over conditions."""
+
+    lo: jnp.ndarray
+    hi: jnp.ndarray
+
+
+def make_params(cfg: EncoderConfig, table: TableConfig, speed_max_mps: float) -> EncoderParams:
+    """Ranges for (x_p, y_p, v_x, v_y, x_ee, y_ee): table extents and the condition's speeds."""
+    x_lo, x_hi, y_lo, y_hi = table_bounds_robot(table)
+    v = cfg.velocity_range_mps if cfg.velocity_range_mps is not None else max(speed_max_mps, cfg.min_velocity_range_mps)
+    lo = jnp.array([x_lo, y_lo, -v, -v, x_lo, y_lo], jnp.float32)
+    hi = jnp.array([x_hi, y_hi, v, v, x_hi, y_hi], jnp.float32)
+    return EncoderParams(lo=lo, hi=hi)
+
+
+def rates_hz(obs: jnp.ndarray, params: EncoderParams, cfg: EncoderConfig) -> jnp.ndarray:
+    """Firing rates (6 * n,) of the generators for observation obs (6,), variable-major."""
+    n = cfg.n_per_variable
+    frac = jnp.linspace(0.0, 1.0, n)
+    centres = params.lo[:, None] + (params.hi - params.lo)[:, None] * frac[None, :]
+    sigma = cfg.width_factor * (params.hi - params.lo) / (n - 1)
+    x = jnp.clip(obs, params.lo, params.hi)
+    rates = cfg.peak_rate_hz * jnp.exp(-((x[:, None] - centres) ** 2) / (2.0 * sigma[:, None] ** 2))
+    return rates.reshape(-1)
+
+
+def spike_trains(rates: jnp.ndarray, n_steps: int, dt_s: float, phase: float) -> jnp.ndarray:
+    """Regular spike counts (n_steps, n_inputs): floor(r t_{k+1} + phase) - floor(r t_k + phase)."""
+    t = jnp.arange(n_steps + 1, dtype=jnp.float32) * dt_s
+    cum = jnp.floor(rates[None, :] * t[:, None] + phase)
+    return cum[1:] - cum[:-1]
+
+
+def encode(obs, params: EncoderParams, cfg: EncoderConfig, n_steps: int, dt_s: float) -> jnp.ndarray:
+    """Spike counts (n_steps, 60) of one control window for observation obs."""
+    return spike_trains(rates_hz(obs, params, cfg), n_steps, dt_s, cfg.phase)

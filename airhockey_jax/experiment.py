@@ -1,0 +1,148 @@
+"""A run's configuration: Hydra's config tree -> validated dataclasses (before any compile).
+
+`build_run_config(dict)` turns the resolved Hydra tree into a `RunConfig` and raises
+`ConfigError` with the offending key for unknown keys, wrong types and bad values, and builds
+each condition's `TaskParams` and encoder ranges (which validates puck starts and speed ranges).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from typing import Any, Dict, Tuple
+
+import jax
+import jax.numpy as jnp
+
+from airhockey_jax import encoder as enc
+from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig
+from airhockey_jax.env import make_task
+from airhockey_jax.train import Condition, TrainConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class ConditionConfig:
+    """A puck start distribution (robot frame); see `env.TaskParams`."""
+
+    name: str = "stationary"
+    x_m: float = 1.0
+    y_m: float = 0.0
+    x_window_m: float = 0.0
+    speed_min_mps: float = 0.0
+    speed_max_mps: float = 0.0
+    heading_deg: float = -90.0  # launch direction, 0 = +x (away from the robot), -90 = toward -y
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    name: str = "default"
+    seed: int = 0  # reservoir seed s of the run uses fold_in(key(seed), s)
+    n_seeds: int = 2
+    n_episodes: int = 100
+    chunk_episodes: int = 50  # checkpoint and progress granularity; does not change results
+    eval_episodes: int = 4  # per condition and seed, before and after training
+    conditions: Tuple[ConditionConfig, ...] = (ConditionConfig(),)
+    env: EnvConfig = EnvConfig()
+    agent: AgentConfig = AgentConfig()
+
+    def train_config(self) -> TrainConfig:
+        return TrainConfig(env=self.env, agent=self.agent, n_episodes=self.n_episodes)
+
+    def validate(self) -> None:
+        self.train_config().validate()
+        for name in ("n_seeds", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        k = self.agent.readout.trials_per_update
+        if self.chunk_episodes < k or self.chunk_episodes % k or self.n_episodes % self.chunk_episodes:
+            raise ConfigError(f"chunk_episodes ({self.chunk_episodes}) must be a multiple of trials_per_update "
+                              f"({k}) and divide n_episodes ({self.n_episodes})")
+        if not self.conditions:
+            raise ConfigError("at least one condition is required")
+        names = [c.name for c in self.conditions]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"condition names must be unique, got {names}")
+        for c in self.conditions:
+            task_of(self, c)
+
+
+def task_of(run: RunConfig, c: ConditionConfig):
+    try:
+        return make_task(run.env, x_m=c.x_m, y_m=c.y_m, x_window_m=c.x_window_m, speed_min_mps=c.speed_min_mps,
+                         speed_max_mps=c.speed_max_mps, heading_rad=math.radians(c.heading_deg))
+    except ConfigError as e:
+        raise ConfigError(f"condition {c.name!r}: {e}") from None
+
+
+def conditions_pytree(run: RunConfig) -> Condition:
+    """All conditions stacked along a leading axis (for vmap)."""
+    conds = [Condition(task=task_of(run, c), encoder=enc.make_params(run.agent.encoder, run.env.table, c.speed_max_mps))
+             for c in run.conditions]
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *conds)
+
+
+def _convert(tp, value, path: str):
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path} must be a mapping, got {value!r}")
+        return from_dict(tp, value, path)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{path} must be a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(f"{path} must have {len(args)} entries, got {len(value)}")
+        return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if origin is typing.Union:  # Optional[x]
+        if value is None:
+            return None
+        return _convert([a for a in typing.get_args(tp) if a is not type(None)][0], value, path)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path} must be a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not (isinstance(value, int) or (isinstance(value, float) and value.is_integer())):
+            raise ConfigError(f"{path} must be an integer, got {value!r}")
+        return int(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path} must be a string, got {value!r}")
+        return value
+    return value
+
+
+def from_dict(cls, data: Dict[str, Any], path: str = ""):
+    """Build dataclass `cls` from a nested dict; unknown keys and wrong types raise ConfigError."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ConfigError(f"unknown config key(s) {[f'{path}{k}' for k in unknown]}; valid keys here: {sorted(fields)}")
+    kwargs = {k: _convert(hints[k], v, f"{path}{k}") for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def build_run_config(data: Dict[str, Any]) -> RunConfig:
+    data = dict(data)
+    data.pop("hydra", None)
+    run = from_dict(RunConfig, data)
+    run.validate()
+    return run
+
+
+def to_dict(obj) -> Dict[str, Any]:
+    """Plain nested dict (tuples as lists) of a dataclass, for YAML/JSON."""
+
+    def conv(x):
+        if dataclasses.is_dataclass(x):
+            return {f.name: conv(getattr(x, f.name)) for f in dataclasses.fields(x)}
+        if isinstance(x, tuple):
+            return [conv(v) for v in x]
+        return x
+
+    return conv(obj)

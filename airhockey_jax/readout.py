@@ -1,0 +1,45 @@
+"""Readout and e-prop learning rule (paper Eq. 1).
+
+Two linear units read the exponentially filtered spike counts s_i of the reservoir,
+y_k = sum_i w_ik s_i, and a softmax gives the policy pi_k. For a readout-only learner e-prop is
+a policy gradient with an eligibility trace (FACTS §5): per control step t
+
+    e_ik^t = (pi_k^t - 1[a^t = k]) s_i^t,      E^t = gamma E^{t-1} + e^t,      G += r^t E^t,
+
+so that G_ik = sum_t r^t sum_{t' <= t} gamma^{t-t'} (pi_k^{t'} - 1[a^{t'} = k]) s_i^{t'} and
+Eq. 1's update is Delta w = -alpha G: G is the "gradient" handed to optax (plain SGD is Eq. 1).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from airhockey_jax.config import ReadoutConfig
+
+
+def init_weights(key, n_neurons: int, cfg: ReadoutConfig) -> jnp.ndarray:
+    """Readout weights (N, n_actions) ~ N(0, init_std)."""
+    return cfg.init_std * jax.random.normal(key, (n_neurons, cfg.n_actions))
+
+
+def filter_counts(filtered: jnp.ndarray, counts: jnp.ndarray, cfg: ReadoutConfig) -> jnp.ndarray:
+    """s <- exp(-1 / filter_frames) s + counts (one control step)."""
+    return jnp.exp(-1.0 / cfg.filter_frames) * filtered + counts
+
+
+def policy(weights: jnp.ndarray, filtered: jnp.ndarray) -> jnp.ndarray:
+    """Softmax action probabilities of the readout."""
+    return jax.nn.softmax(filtered @ weights)
+
+
+def eligibility(pi: jnp.ndarray, action, filtered: jnp.ndarray) -> jnp.ndarray:
+    """e_ik = (pi_k - 1[a = k]) s_i, shape (N, n_actions)."""
+    return filtered[:, None] * (pi - jax.nn.one_hot(action, pi.shape[-1]))[None, :]
+
+
+def make_optimizer(cfg: ReadoutConfig) -> optax.GradientTransformation:
+    if cfg.optimizer == "adam":
+        return optax.adam(cfg.learning_rate)
+    return optax.sgd(cfg.learning_rate)

@@ -1,0 +1,109 @@
+"""Reservoir of DYNAP-SE-like adaptive exponential integrate-and-fire neurons (paper Methods).
+
+Each silicon neuron is a current-mode circuit (FACTS §5; after Rockpool's DynapSim): a DPI
+synapse current I_syn, a membrane current I_mem with exponential-like positive feedback, an
+adaptation (AHP) current and a refractory period. `neuron_step` integrates, by forward Euler at
+dt = 1 ms,
+
+    tau_syn dI_syn/dt = -I_syn + tau_syn sum_j w_ij S_j(t)                 (DPI synapse)
+    tau_mem dI_mem/dt = -I_mem + g [I_syn + I_dc - I_ahp]_+
+                        + a I_mem sigmoid((I_mem - I_fb) / I_norm) + noise (membrane, AdEx feedback)
+    tau_ahp dI_ahp/dt = -I_ahp + tau_ahp J_ahp sum_k delta(t - t_k)          (adaptation)
+
+with g = I_gain / I_tau; when I_mem reaches the threshold the neuron spikes, I_mem is reset and
+held for the refractory period. Every parameter of every neuron carries multiplicative device
+mismatch x (1 + cv N(0, 1)) drawn per reservoir seed, and the fixed random feedforward input
+synapses (fan_in inputs per neuron, integer multiplicity 1..max) come from the same seed.
+"""
+
+from __future__ import annotations
+
+import chex
+import jax
+import jax.numpy as jnp
+
+from airhockey_jax.config import ReservoirConfig
+
+
+@chex.dataclass
+class ReservoirParams:
+    """Per-neuron parameters of one reservoir sample (mismatch included)."""
+
+    w_in_pA: jnp.ndarray  # (N, n_inputs) DPI jump per input spike
+    tau_mem_ms: jnp.ndarray  # (N,)
+    tau_syn_ms: jnp.ndarray
+    tau_ahp_ms: jnp.ndarray
+    gain_ratio: jnp.ndarray
+    threshold_pA: jnp.ndarray
+    refractory_ms: jnp.ndarray
+
+
+@chex.dataclass
+class NeuronState:
+    i_mem_pA: jnp.ndarray  # (N,)
+    i_syn_pA: jnp.ndarray
+    i_ahp_pA: jnp.ndarray
+    refractory_left_ms: jnp.ndarray
+
+
+def init_params(key, cfg: ReservoirConfig, n_inputs: int) -> ReservoirParams:
+    """Draw the input synapses and the per-neuron mismatch of one reservoir seed."""
+    n = cfg.n_neurons
+    k_conn, k_mult, k_mis = jax.random.split(key, 3)
+    fan_in = min(cfg.fan_in, n_inputs)
+    # fan_in distinct inputs per neuron: the first fan_in of a random permutation
+    order = jnp.argsort(jax.random.uniform(k_conn, (n, n_inputs)), axis=1)[:, :fan_in]
+    mult = jax.random.randint(k_mult, (n, fan_in), 1, cfg.max_multiplicity + 1).astype(jnp.float32)
+    conn = jnp.zeros((n, n_inputs)).at[jnp.arange(n)[:, None], order].set(mult)
+    keys = jax.random.split(k_mis, 7)
+    mis = lambda k, v: v * jnp.clip(1.0 + cfg.mismatch_cv * jax.random.normal(k, (n,)), 0.1, None)
+    return ReservoirParams(
+        w_in_pA=conn * mis(keys[0], cfg.weight_pA)[:, None],
+        tau_mem_ms=mis(keys[1], cfg.tau_mem_ms),
+        tau_syn_ms=mis(keys[2], cfg.tau_syn_ms),
+        tau_ahp_ms=mis(keys[3], cfg.tau_ahp_ms),
+        gain_ratio=mis(keys[4], cfg.gain_ratio),
+        threshold_pA=mis(keys[5], cfg.threshold_pA),
+        refractory_ms=mis(keys[6], cfg.refractory_ms) if cfg.refractory_ms > 0 else jnp.zeros(n),
+    )
+
+
+def init_state(cfg: ReservoirConfig) -> NeuronState:
+    z = jnp.zeros(cfg.n_neurons, jnp.float32)
+    return NeuronState(i_mem_pA=z + cfg.reset_pA, i_syn_pA=z, i_ahp_pA=z, refractory_left_ms=z)
+
+
+def neuron_step(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, noise_pA=0.0):
+    """One dt step of the equations in the module docstring. Returns (state, spikes (N,))."""
+    dt = cfg.dt_ms
+    i_syn = state.i_syn_pA * jnp.exp(-dt / params.tau_syn_ms) + params.w_in_pA @ in_spikes
+    drive = params.gain_ratio * jax.nn.relu(i_syn + cfg.dc_pA - state.i_ahp_pA)
+    i_mem = state.i_mem_pA
+    feedback = cfg.feedback_gain * i_mem * jax.nn.sigmoid((i_mem - cfg.feedback_threshold_pA) / cfg.feedback_norm_pA)
+    i_mem = i_mem + dt / params.tau_mem_ms * (-i_mem + drive + feedback) + noise_pA
+    i_mem = jnp.maximum(i_mem, 0.0)  # a current-mode membrane cannot go negative
+    active = state.refractory_left_ms <= 0.0
+    i_mem = jnp.where(active, i_mem, cfg.reset_pA)
+    spikes = active & (i_mem >= params.threshold_pA)
+    i_mem = jnp.where(spikes, cfg.reset_pA, i_mem)
+    refractory = jnp.where(spikes, params.refractory_ms, state.refractory_left_ms - dt)
+    i_ahp = state.i_ahp_pA * jnp.exp(-dt / params.tau_ahp_ms) + cfg.ahp_jump_pA * spikes
+    new = NeuronState(i_mem_pA=i_mem, i_syn_pA=i_syn, i_ahp_pA=i_ahp, refractory_left_ms=refractory)
+    return new, spikes.astype(jnp.float32)
+
+
+def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None):
+    """Integrate one control window: in_spikes (T, n_inputs) -> (state, spike counts (N,))."""
+    n_steps = in_spikes.shape[0]
+    if cfg.noise_pA > 0.0:
+        noise = cfg.noise_pA * jax.random.normal(key, (n_steps, cfg.n_neurons))
+    else:
+        noise = jnp.zeros((n_steps, 1))
+
+    def body(s, xs):
+        spk_in, nz = xs
+        s, spk = neuron_step(s, spk_in, params, cfg, nz)
+        return s, spk
+
+    state, spikes = jax.lax.scan(body, state, (in_spikes, noise))
+    return state, spikes.sum(0)

@@ -1,0 +1,150 @@
+"""Per-episode table, summary statistics and the Fig. 2 figures of a run (paper Fig. 2)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+
+import numpy as np
+
+SMOOTH_EPISODES = 30  # paper: 30-episode moving average
+FINAL_EPISODES = 100  # final success rate over the last 100 episodes
+
+
+def moving_average(x: np.ndarray, window: int = SMOOTH_EPISODES) -> np.ndarray:
+    """Trailing moving average along the last axis (shorter window at the start)."""
+    c = np.cumsum(np.asarray(x, np.float64), axis=-1)
+    out = c.copy()
+    out[..., window:] = c[..., window:] - c[..., :-window]
+    n = np.minimum(np.arange(1, x.shape[-1] + 1), window)
+    return out / n
+
+
+def episodes_to_reach(curve: np.ndarray, threshold: float):
+    """First episode (1-based count) at which the smoothed curve reaches threshold, or None."""
+    idx = np.flatnonzero(curve >= threshold)
+    return int(idx[0]) + 1 if idx.size else None
+
+
+def summarize(names, success: np.ndarray) -> dict:
+    """success (C, S, E) -> per condition: final success mean and IQR over seeds, and the
+    episodes to 90 % / 95 % of the seed-mean smoothed success."""
+    out = {}
+    last = min(FINAL_EPISODES, success.shape[-1])
+    for c, name in enumerate(names):
+        final = success[c, :, -last:].mean(-1)
+        smooth = moving_average(success[c].astype(np.float64))
+        mean_curve = smooth.mean(0)
+        per_seed = {t: [episodes_to_reach(s, t) for s in smooth] for t in (0.9, 0.95)}
+        out[name] = {
+            "final_success_mean": float(final.mean()),
+            "final_success_iqr": [float(np.percentile(final, 25)), float(np.percentile(final, 75))],
+            "final_window_episodes": int(last),
+            "episodes_to_90pct": episodes_to_reach(mean_curve, 0.9),
+            "episodes_to_95pct": episodes_to_reach(mean_curve, 0.95),
+            "episodes_to_90pct_per_seed": per_seed[0.9],
+            "episodes_to_95pct_per_seed": per_seed[0.95],
+        }
+    return out
+
+
+def episodes_csv(names, metrics) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["condition", "seed", "episode", "success", "return", "length"])
+    C, S, E = metrics["success"].shape
+    for c in range(C):
+        for s in range(S):
+            for e in range(E):
+                w.writerow([names[c], s, e, int(metrics["success"][c, s, e]),
+                            f"{float(metrics['ret'][c, s, e]):.4f}", int(metrics["length"][c, s, e])])
+    return buf.getvalue()
+
+
+def _atomic(path, data, mode="w"):
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, mode) as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def plot_learning_curves(names, success, title, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ep = np.arange(1, success.shape[-1] + 1)
+    for c, name in enumerate(names):
+        smooth = moving_average(success[c].astype(np.float64))
+        lo, hi = np.percentile(smooth, [25, 75], axis=0)
+        (line,) = ax.plot(ep, smooth.mean(0), label=name)
+        ax.fill_between(ep, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
+    ax.set(xlabel="episode", ylabel=f"success ({SMOOTH_EPISODES}-episode moving average)", ylim=(-0.02, 1.02), title=title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def plot_policy(names, before, after, dt_s, path):
+    """Fig. 2a (mallet-puck distance) and 2b (forward probability) before (dashed) / after (solid)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    C = len(names)
+    fig, axes = plt.subplots(2, C, figsize=(4 * C, 5.5), squeeze=False, sharex=True)
+    for c, name in enumerate(names):
+        for traj, style, label in ((before, "--", "before"), (after, "-", "after")):
+            d, p, v = traj["distance_m"][c], traj["p_forward"][c], traj["valid"][c]  # (S, K, T)
+            t = np.arange(d.shape[-1]) * dt_s
+            for s in range(min(d.shape[0], 3)):
+                for k in range(min(d.shape[1], 2)):
+                    m = v[s, k].astype(bool)
+                    lbl = label if s == 0 and k == 0 else None
+                    color = "tab:gray" if label == "before" else "tab:blue"
+                    axes[0, c].plot(t[m], d[s, k][m], style, color=color, alpha=0.7, lw=1, label=lbl)
+                    axes[1, c].plot(t[m], p[s, k][m], style, color=color, alpha=0.7, lw=1, label=lbl)
+        axes[0, c].axhline(0.08, color="k", lw=0.5)
+        axes[0, c].set(title=name, ylabel="mallet-puck distance (m)")
+        axes[1, c].set(xlabel="time in episode (s)", ylabel="P(forward)", ylim=(-0.02, 1.02))
+        axes[0, c].legend(fontsize=8)
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def write_all(run, out_dir, metrics, before, after, wall_s) -> dict:
+    names = [c.name for c in run.conditions]
+    before_summ, before_traj = before
+    after_summ, after_traj = after
+    summary = {
+        "name": run.name,
+        "n_seeds": run.n_seeds,
+        "n_episodes": run.n_episodes,
+        "n_neurons": run.agent.reservoir.n_neurons,
+        "wall_s": round(float(wall_s), 2),
+        "conditions": summarize(names, metrics["success"]),
+        "evaluation": {
+            name: {"success_before": float(np.mean(before_summ["success"][c])),
+                   "success_after": float(np.mean(after_summ["success"][c])),
+                   "length_before": float(np.mean(before_summ["length"][c])),
+                   "length_after": float(np.mean(after_summ["length"][c]))}
+            for c, name in enumerate(names)
+        },
+    }
+    _atomic(os.path.join(out_dir, "episodes.csv"), episodes_csv(names, metrics))
+    _atomic(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
+    plot_learning_curves(names, metrics["success"], run.name, os.path.join(out_dir, "fig2c_learning_curves.png"))
+    plot_policy(names, before_traj, after_traj, run.env.control_dt_s, os.path.join(out_dir, "fig2ab_policy.png"))
+    return summary

@@ -1,0 +1,177 @@
+"""Hydra entry point: `python -m airhockey_jax.sweep +experiment=<name> [overrides]`.
+
+Runs every condition x reservoir seed of the experiment as one jitted, vmapped program, in
+chunks of episodes: a progress line per chunk, an orbax checkpoint after each, and resume from
+the last checkpoint when rerun with the same output directory (a resumed run gives the same
+results as an uninterrupted one). Writes, atomically, into the run directory: `config.yaml`,
+`episodes.csv` (condition, seed, episode, success, return, length), `summary.json` and the
+Fig. 2 figures. A physics blow-up (NaN) stops the run with where it happened; nothing of that
+chunk is written.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import time
+
+import hydra
+import jax
+import jax.numpy as jnp
+import numpy as np
+import yaml
+from omegaconf import DictConfig, OmegaConf
+
+from airhockey_jax import results
+from airhockey_jax.config import ConfigError
+from airhockey_jax.experiment import RunConfig, build_run_config, conditions_pytree, to_dict
+from airhockey_jax.train import make_train
+
+
+class PhysicsError(RuntimeError):
+    """The simulation produced non-finite values."""
+
+
+def _fmt(seconds: float) -> str:
+    seconds = int(max(seconds, 0))
+    return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
+
+
+def _atomic_write(path: str, text: str) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def seed_keys(run: RunConfig):
+    return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run.seed), s))(jnp.arange(run.n_seeds))
+
+
+def _result_config(run: RunConfig) -> dict:
+    """The parts of the config that determine results (chunking and evaluation do not)."""
+    d = to_dict(run)
+    for k in ("chunk_episodes", "eval_episodes", "name"):
+        d.pop(k)
+    return d
+
+
+class Runner:
+    """The compiled, lane-batched pieces of one run."""
+
+    def __init__(self, run: RunConfig):
+        self.run = run
+        self.fns = make_train(run.train_config())
+        self.conditions = conditions_pytree(run)
+        self.keys = seed_keys(run)
+        trials = run.agent.readout.trials_per_update
+        self.updates_per_chunk = run.chunk_episodes // trials
+        lanes = lambda f, cond_axis=0: jax.vmap(jax.vmap(f, (0, None)), (None, cond_axis))
+        self.init = jax.jit(lanes(self.fns.init))
+        run_chunk = lambda st, c: self.fns.run(st, c, self.updates_per_chunk)
+        self.run_chunk = jax.jit(jax.vmap(jax.vmap(run_chunk, (0, None)), (0, 0)), donate_argnums=0)
+
+        def evaluate(state, cond, key):
+            keys = jax.random.split(key, run.eval_episodes)
+            summ, _, traj = jax.vmap(self.fns.episode, (None, None, None, 0))(state.weights, state.reservoir, cond, keys)
+            return summ, {k: traj[k] for k in ("p_forward", "distance_m", "valid", "action", "success")}
+
+        eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
+        self.evaluate = jax.jit(lambda st: jax.vmap(jax.vmap(evaluate, (0, None, None)), (0, 0, None))(
+            st, self.conditions, eval_key))
+
+
+def execute(run: RunConfig, out_dir: str, log=print) -> dict:
+    """Run (or resume) the experiment into out_dir; returns the summary dict."""
+    import orbax.checkpoint as ocp
+
+    os.makedirs(out_dir, exist_ok=True)
+    _atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
+    runner = Runner(run)
+    C, S = len(run.conditions), run.n_seeds
+    trials = run.agent.readout.trials_per_update
+    n_chunks = run.n_episodes // run.chunk_episodes
+    metrics = {k: np.zeros((C, S, run.n_episodes), dt) for k, dt in
+               (("success", bool), ("ret", np.float32), ("length", np.int32))}
+
+    t0 = time.time()
+    state = runner.init(runner.keys, runner.conditions)
+    before = jax.device_get(runner.evaluate(state))  # the untrained agent (init is deterministic)
+    ckpt_dir = os.path.abspath(os.path.join(out_dir, "checkpoints"))
+    manager = ocp.CheckpointManager(ckpt_dir, options=ocp.CheckpointManagerOptions(max_to_keep=2, create=True))
+    fingerprint = json.dumps(_result_config(run), sort_keys=True)
+    fp_path = os.path.join(out_dir, "checkpoints", "fingerprint.json")
+    start_chunk = 0
+    latest = manager.latest_step()
+    if latest is not None:
+        if not os.path.exists(fp_path) or open(fp_path).read() != fingerprint:
+            raise ConfigError(f"{out_dir} holds checkpoints of a different configuration; "
+                              "choose another output directory (hydra.run.dir=...) or delete it")
+        target = {"state": _to_saveable(state), "metrics": metrics}
+        restored = manager.restore(latest, args=ocp.args.StandardRestore(target))
+        state = _from_saveable(restored["state"])
+        metrics = {k: np.asarray(v) for k, v in restored["metrics"].items()}
+        start_chunk = latest
+        log(f"resumed from checkpoint after {start_chunk * run.chunk_episodes} episodes")
+    else:
+        _atomic_write(fp_path, fingerprint)
+
+    t_run = time.time()
+    for chunk in range(start_chunk, n_chunks):
+        state, m = runner.run_chunk(state, runner.conditions)
+        m = jax.device_get(m)  # (C, S, updates, trials)
+        nan = np.asarray(m["nan_step"]) >= 0
+        if nan.any():
+            c, s, u, k = np.argwhere(nan)[0]
+            episode = chunk * run.chunk_episodes + u * trials + k
+            raise PhysicsError(
+                f"non-finite physics state in condition {run.conditions[c].name!r}, seed {s}, episode {episode}, "
+                f"control step {int(m['nan_step'][c, s, u, k])}; nothing of this chunk was written")
+        sl = slice(chunk * run.chunk_episodes, (chunk + 1) * run.chunk_episodes)
+        for k in metrics:
+            metrics[k][:, :, sl] = np.asarray(m[k]).reshape(C, S, -1)
+        manager.save(chunk + 1, args=ocp.args.StandardSave({"state": _to_saveable(state), "metrics": metrics}))
+        done = (chunk + 1) * run.chunk_episodes
+        elapsed = time.time() - t_run
+        rate = elapsed / max(chunk + 1 - start_chunk, 1)
+        log(f"[{done:>6}/{run.n_episodes} episodes] success {metrics['success'][:, :, sl].mean():.2f} "
+            f"(last chunk, all lanes) | elapsed {_fmt(time.time() - t0)} | remaining ~{_fmt(rate * (n_chunks - chunk - 1))}")
+    manager.wait_until_finished()
+
+    after = jax.device_get(runner.evaluate(state))
+    summary = results.write_all(run, out_dir, metrics, before, after, wall_s=time.time() - t0)
+    log(json.dumps(summary["conditions"], indent=1))
+    return summary
+
+
+def _to_saveable(state):
+    return state.replace(key=jax.random.key_data(state.key))
+
+
+def _from_saveable(state):
+    return state.replace(key=jax.random.wrap_key_data(jnp.asarray(state.key)))
+
+
+@hydra.main(version_base=None, config_path="../conf", config_name="config")
+def main(cfg: DictConfig) -> None:
+    logging.getLogger("absl").setLevel(logging.WARNING)  # orbax's per-save chatter
+    try:
+        run = build_run_config(OmegaConf.to_container(cfg, resolve=True))
+    except ConfigError as e:
+        print(f"configuration error: {e}", file=sys.stderr)
+        sys.exit(2)
+    out_dir = hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
+    print(f"airhockey_jax: {run.name}: {len(run.conditions)} condition(s) x {run.n_seeds} seed(s) x "
+          f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, on {jax.devices()[0].platform}; "
+          f"writing to {out_dir}", flush=True)
+    try:
+        execute(run, out_dir, log=lambda s: print(s, flush=True))
+    except (ConfigError, PhysicsError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,146 @@
+"""The batched trainer (PureJaxRL style): `make_train(cfg)` returns pure functions.
+
+    fns = make_train(cfg)
+    out = jax.jit(fns.train)(key, condition)           # one seed, one condition, all episodes
+    jax.vmap(jax.vmap(fns.train, (0, None)), (None, 0))  # seeds x conditions, one program
+
+One *update* runs `trials_per_update` episodes side by side with the same readout weights
+(paper: update every two trials), sums their e-prop gradients and applies them through optax.
+Each episode is a `lax.scan` over control steps: encoder -> 20 ms reservoir -> readout ->
+sampled action -> 20 physics substeps; steps after the episode ended are frozen and masked.
+`init` and `run` expose the same loop in chunks for checkpointing: running n chunks of k
+updates gives exactly the result of one run of n k updates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, NamedTuple
+
+import chex
+import jax
+import jax.numpy as jnp
+import optax
+
+from airhockey_jax import encoder as enc
+from airhockey_jax import readout as ro
+from airhockey_jax import reservoir as res
+from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig
+from airhockey_jax.env import N_OBS, AirHockeyEnv, TaskParams
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    env: EnvConfig = EnvConfig()
+    agent: AgentConfig = AgentConfig()
+    n_episodes: int = 100
+
+    def validate(self) -> None:
+        self.env.validate()
+        self.agent.validate()
+        k = self.agent.readout.trials_per_update
+        if self.n_episodes < k or self.n_episodes % k:
+            raise ConfigError(f"n_episodes ({self.n_episodes}) must be a positive multiple of "
+                              f"readout.trials_per_update ({k})")
+
+    @property
+    def n_updates(self) -> int:
+        return self.n_episodes // self.agent.readout.trials_per_update
+
+
+@chex.dataclass
+class Condition:
+    """One experimental condition: puck start distribution and encoder ranges."""
+
+    task: TaskParams
+    encoder: enc.EncoderParams
+
+
+@chex.dataclass
+class TrainState:
+    weights: jnp.ndarray  # (N, 2) readout
+    opt_state: optax.OptState
+    reservoir: res.ReservoirParams
+    key: jnp.ndarray
+    updates_done: jnp.ndarray  # int32
+
+
+class TrainFns(NamedTuple):
+    init: Callable  # (key, condition) -> TrainState
+    run: Callable  # (state, condition, n_updates) -> (state, metrics)   [n_updates static]
+    train: Callable  # (key, condition) -> (state, metrics)   all cfg.n_updates
+    episode: Callable  # (weights, reservoir, condition, key) -> (summary, grad, trajectory)
+
+
+def make_train(cfg: TrainConfig) -> TrainFns:
+    cfg.validate()
+    env = AirHockeyEnv(cfg.env)
+    ecfg, rcfg, ocfg = cfg.agent.encoder, cfg.agent.reservoir, cfg.agent.readout
+    n_inputs = N_OBS * ecfg.n_per_variable
+    n_window = int(round(cfg.env.control_dt_s * 1000.0 / rcfg.dt_ms))
+    optimizer = ro.make_optimizer(ocfg)
+    n_steps = cfg.env.max_steps
+
+    def init(key, condition: Condition) -> TrainState:
+        del condition
+        k_res, k_w, k_run = jax.random.split(key, 3)
+        weights = ro.init_weights(k_w, rcfg.n_neurons, ocfg)
+        return TrainState(weights=weights, opt_state=optimizer.init(weights),
+                          reservoir=res.init_params(k_res, rcfg, n_inputs), key=k_run,
+                          updates_done=jnp.zeros((), jnp.int32))
+
+    def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key):
+        """One trial with fixed weights: (summary, e-prop gradient G, per-step trajectory)."""
+        k_reset, k_steps = jax.random.split(key)
+        obs, env_state = env.reset(k_reset, condition.task)
+        zeros_w = jnp.zeros_like(weights)
+        carry0 = dict(env=env_state, obs=obs, neurons=res.init_state(rcfg), s=jnp.zeros(rcfg.n_neurons),
+                      trace=zeros_w, grad=zeros_w, ended=jnp.zeros((), bool))
+
+        def body(c, t):
+            k_act, k_noise = jax.random.split(jax.random.fold_in(k_steps, t))
+            spikes = enc.encode(c["obs"], condition.encoder, ecfg, n_window, rcfg.dt_ms * 1e-3)
+            neurons, counts = res.run_window(c["neurons"], spikes, reservoir, rcfg, k_noise)
+            s = ro.filter_counts(c["s"], counts, ocfg)
+            pi = ro.policy(weights, s)
+            action = jax.random.categorical(k_act, jnp.log(pi + 1e-30))
+            obs2, env2, reward, done, info = env.step(c["env"], action, condition.task)
+            live = ~c["ended"]
+            trace = jnp.where(live, ocfg.gamma * c["trace"] + ro.eligibility(pi, action, s), c["trace"])
+            reward = jnp.where(live, reward, 0.0)
+            keep = lambda new, old: jnp.where(live, new, old)
+            new = dict(env=jax.tree.map(keep, env2, c["env"]), obs=keep(obs2, c["obs"]),
+                       neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace,
+                       ended=c["ended"] | done)
+            out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1],
+                       action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
+                       obs=obs2, rate_hz=counts.mean() / (cfg.env.control_dt_s))
+            return new, out
+
+        last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
+        nonfinite = ~traj["finite"]
+        summary = dict(
+            success=traj["success"].any(),
+            ret=traj["reward"].sum(),
+            length=traj["valid"].sum().astype(jnp.int32),
+            nan_step=jnp.where(nonfinite.any(), jnp.argmax(nonfinite), -1).astype(jnp.int32),
+        )
+        return summary, last["grad"], traj
+
+    def update(state: TrainState, condition: Condition):
+        key, k_ep = jax.random.split(state.key)
+        keys = jax.random.split(k_ep, ocfg.trials_per_update)
+        summary, grads, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
+        updates, opt_state = optimizer.update(grads.sum(0), state.opt_state, state.weights)
+        weights = optax.apply_updates(state.weights, updates)
+        return state.replace(weights=weights, opt_state=opt_state, key=key,
+                             updates_done=state.updates_done + 1), summary
+
+    def run(state: TrainState, condition: Condition, n_updates: int):
+        """n_updates updates; metrics arrays are (n_updates, trials_per_update)."""
+        return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
+
+    def train(key, condition: Condition):
+        return run(init(key, condition), condition, cfg.n_updates)
+
+    return TrainFns(init=init, run=run, train=train, episode=episode)
