@@ -166,8 +166,8 @@ class EncoderConfig:
     Each of the 6 observed variables drives n_per_variable Gaussian-tuned generators whose
     centres span the variable's range; the tuning width is width_factor times the centre
     spacing. Positions use the table extents (robot frame). Velocities use [-v, v] with v the
-    condition's maximum speed (the paper's adaptive precision), at least min_velocity_range_mps,
-    unless velocity_range_mps fixes it.
+    condition's maximum speed (the paper's adaptive precision), stationary_velocity_range_mps for
+    a condition whose puck starts at rest, unless velocity_range_mps fixes it for all.
     """
 
     n_per_variable: int = 10
@@ -175,7 +175,7 @@ class EncoderConfig:
     width_factor: float = 1.0
     phase: float = 0.5  # regular trains: spike k at (k + 1 - phase) / rate within each window
     velocity_range_mps: Optional[float] = None
-    min_velocity_range_mps: float = 1.0
+    stationary_velocity_range_mps: float = 1.0
 
     def validate(self) -> None:
         _check(self.n_per_variable >= 2, "encoder.n_per_variable must be >= 2")

@@ -28,7 +28,10 @@ class EncoderParams:
 def make_params(cfg: EncoderConfig, table: TableConfig, speed_max_mps: float) -> EncoderParams:
     """Ranges for (x_p, y_p, v_x, v_y, x_ee, y_ee): table extents and the condition's speeds."""
     x_lo, x_hi, y_lo, y_hi = table_bounds_robot(table)
-    v = cfg.velocity_range_mps if cfg.velocity_range_mps is not None else max(speed_max_mps, cfg.min_velocity_range_mps)
+    if cfg.velocity_range_mps is not None:
+        v = cfg.velocity_range_mps
+    else:
+        v = speed_max_mps if speed_max_mps > 0 else cfg.stationary_velocity_range_mps
     lo = jnp.array([x_lo, y_lo, -v, -v, x_lo, y_lo], jnp.float32)
     hi = jnp.array([x_hi, y_hi, v, v, x_hi, y_hi], jnp.float32)
     return EncoderParams(lo=lo, hi=hi)

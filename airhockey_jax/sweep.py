@@ -83,13 +83,17 @@ class Runner:
             st, self.conditions, eval_key))
 
 
-def execute(run: RunConfig, out_dir: str, log=print) -> dict:
-    """Run (or resume) the experiment into out_dir; returns the summary dict."""
+def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = None) -> dict:
+    """Run (or resume) the experiment into out_dir; returns the summary dict.
+
+    `runner` reuses the compiled program of an earlier call with the same `run`.
+    """
     import orbax.checkpoint as ocp
 
     os.makedirs(out_dir, exist_ok=True)
     _atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
-    runner = Runner(run)
+    runner = Runner(run) if runner is None else runner
+    assert runner.run == run
     C, S = len(run.conditions), run.n_seeds
     trials = run.agent.readout.trials_per_update
     n_chunks = run.n_episodes // run.chunk_episodes

@@ -112,7 +112,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             new = dict(env=jax.tree.map(keep, env2, c["env"]), obs=keep(obs2, c["obs"]),
                        neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace,
                        ended=c["ended"] | done)
-            out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1],
+            out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
                        action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
                        obs=obs2, rate_hz=counts.mean() / (cfg.env.control_dt_s))
             return new, out

@@ -84,7 +84,7 @@ agent:
     width_factor: 1.0
     phase: 0.5
     velocity_range_mps: null
-    min_velocity_range_mps: 1.0
+    stationary_velocity_range_mps: 1.0
   reservoir:
     n_neurons: 1020
     fan_in: 8

@@ -1,0 +1,79 @@
+"""A single neuron's response, the refractory bound, mismatch statistics, input synapses."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from airhockey_jax import reservoir as res
+from airhockey_jax.config import ReservoirConfig
+
+
+def _one_neuron(rate_hz, cfg, duration_ms=1000):
+    """Spike count of a neuron driven by one regular input of rate_hz, multiplicity 1."""
+    cfg = dataclasses.replace(cfg, n_neurons=1, mismatch_cv=0.0)
+    p = res.init_params(jax.random.key(0), dataclasses.replace(cfg, fan_in=1, max_multiplicity=1), 1)
+    t = jnp.arange(duration_ms + 1) * 1e-3
+    cum = jnp.floor(rate_hz * t + 0.5)
+    spikes_in = (cum[1:] - cum[:-1])[:, None]
+    _, counts = jax.jit(lambda s: res.run_window(res.init_state(cfg), s, p, cfg))(spikes_in)
+    return float(counts[0])
+
+
+def test_rate_rises_with_input_and_is_silent_without():
+    cfg = ReservoirConfig()
+    rates = [_one_neuron(r, cfg) for r in (0.0, 100.0, 400.0, 600.0, 800.0, 1000.0)]
+    assert rates[0] == 0.0 and rates[1] == 0.0  # below rheobase: silent (thresholded current mode)
+    assert all(b > a for a, b in zip(rates[2:], rates[3:])), rates  # above it: rate rises with input
+    assert 5.0 < rates[3] < 300.0  # a plausible rate for a moderately driven silicon neuron
+
+
+def test_refractory_period_bounds_the_rate():
+    cfg = ReservoirConfig(refractory_ms=4.0, ahp_jump_pA=0.0)
+    huge = dataclasses.replace(cfg, weight_pA=1e6)
+    count = _one_neuron(1000.0, huge)
+    bound = 1000.0 / (cfg.refractory_ms + cfg.dt_ms)  # one spike per refractory period + one step
+    assert count <= bound
+    assert count >= 0.95 * bound  # and saturating drive reaches it
+
+
+def test_adaptation_lowers_the_rate():
+    base = ReservoirConfig()
+    assert _one_neuron(400.0, dataclasses.replace(base, ahp_jump_pA=200.0)) < _one_neuron(400.0, dataclasses.replace(base, ahp_jump_pA=0.0))
+
+
+def test_mismatch_statistics_as_configured():
+    cfg = ReservoirConfig(mismatch_cv=0.15)
+    p = res.init_params(jax.random.key(1), cfg, 60)
+    for name, nominal in (("tau_mem_ms", cfg.tau_mem_ms), ("threshold_pA", cfg.threshold_pA), ("gain_ratio", cfg.gain_ratio)):
+        x = np.asarray(getattr(p, name))
+        assert abs(x.mean() / nominal - 1) < 0.03, name
+        assert abs(x.std() / x.mean() - 0.15) < 0.02, name
+    flat = res.init_params(jax.random.key(1), dataclasses.replace(cfg, mismatch_cv=0.0), 60)
+    assert np.all(np.asarray(flat.tau_mem_ms) == cfg.tau_mem_ms)
+    # different seeds give different devices
+    other = res.init_params(jax.random.key(2), cfg, 60)
+    assert not np.allclose(np.asarray(other.tau_mem_ms), np.asarray(p.tau_mem_ms))
+
+
+def test_input_synapses_fan_in_and_multiplicity():
+    cfg = ReservoirConfig(mismatch_cv=0.0)
+    p = res.init_params(jax.random.key(3), cfg, 60)
+    mult = np.asarray(p.w_in_pA) / cfg.weight_pA
+    assert mult.shape == (1020, 60)
+    assert np.all((mult > 0).sum(1) == cfg.fan_in)
+    nz = mult[mult > 0]
+    np.testing.assert_allclose(nz, np.round(nz), atol=1e-5)
+    assert nz.min() == 1 and nz.max() == cfg.max_multiplicity
+    np.testing.assert_array_equal(np.asarray(res.init_params(jax.random.key(3), cfg, 60).w_in_pA), np.asarray(p.w_in_pA))
+
+
+def test_noise_option():
+    cfg = ReservoirConfig(n_neurons=50, noise_pA=200.0)
+    p = res.init_params(jax.random.key(0), cfg, 60)
+    spikes = jnp.zeros((200, 60))
+    f = jax.jit(lambda k: res.run_window(res.init_state(cfg), spikes, p, cfg, k)[1])
+    a, b = np.asarray(f(jax.random.key(1))), np.asarray(f(jax.random.key(2)))
+    assert a.sum() > 0 and not np.array_equal(a, b)
+    np.testing.assert_array_equal(a, np.asarray(f(jax.random.key(1))))

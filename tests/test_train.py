@@ -1,0 +1,214 @@
+"""The learning rule against brute force, the trainer's batching and resume, configs, NaN, learning."""
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import yaml
+
+from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig, ReservoirConfig, TableConfig
+from airhockey_jax.experiment import ConditionConfig, RunConfig, build_run_config, conditions_pytree, to_dict
+from airhockey_jax.sweep import PhysicsError, Runner, execute
+from airhockey_jax.train import TrainConfig, make_train
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+LATERAL = ConditionConfig(name="lateral", x_m=1.0, y_m=0.3, speed_min_mps=1.0, speed_max_mps=1.5)
+
+
+def tiny_run(**kw) -> RunConfig:
+    base = dict(
+        name="tiny", n_seeds=2, n_episodes=4, chunk_episodes=2, eval_episodes=1,
+        conditions=(ConditionConfig(), LATERAL),
+        env=EnvConfig(time_limit_s=0.6),
+        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=24), readout=ReadoutConfig(learning_rate=1e-3, init_std=0.1)),
+    )
+    base.update(kw)
+    return RunConfig(**base)
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    run = tiny_run()
+    fns = make_train(run.train_config())
+    conds = conditions_pytree(run)
+    return run, fns, conds
+
+
+def _cond(conds, c):
+    return jax.tree.map(lambda x: x[c], conds)
+
+
+def test_eprop_gradient_matches_brute_force_eq1(tiny):
+    run, fns, conds = tiny
+    cond = _cond(conds, 1)
+    state = fns.init(jax.random.key(5), cond)
+    summ, grad, traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
+    traj = jax.device_get(traj)
+    valid = traj["valid"]
+    s, pi, a, r = (np.asarray(traj[k], np.float64) for k in ("filtered", "pi", "action", "reward"))
+    gamma = run.agent.readout.gamma
+    T, N = s.shape
+    brute = np.zeros((N, 2))
+    for t in range(T):  # Eq. 1: sum_t r^t sum_{t' <= t} gamma^(t-t') (pi_k^t' - 1[a^t' = k]) s_i^t'
+        if not valid[t]:
+            continue
+        for tp in range(t + 1):
+            if valid[tp]:
+                onehot = np.eye(2)[int(a[tp])]
+                brute += r[t] * gamma ** (t - tp) * np.outer(s[tp], pi[tp] - onehot)
+    assert np.abs(brute).max() > 0
+    np.testing.assert_allclose(np.asarray(grad), brute, rtol=1e-4, atol=1e-4 * np.abs(brute).max())
+    assert int(summ["length"]) == valid.sum()
+    np.testing.assert_allclose(float(summ["ret"]), r[valid].sum(), rtol=1e-5)
+
+
+def test_update_is_sgd_on_the_two_trials(tiny):
+    run, fns, conds = tiny
+    cond = _cond(conds, 1)
+    s0 = fns.init(jax.random.key(5), cond)
+    s1, _ = jax.jit(lambda s: fns.run(s, cond, 1))(s0)
+    _, k_ep = jax.random.split(s0.key)
+    keys = jax.random.split(k_ep, 2)  # the update's two trials share the same weights
+    g = sum(np.asarray(jax.jit(fns.episode)(s0.weights, s0.reservoir, cond, k)[1]) for k in keys)
+    lr = run.agent.readout.learning_rate
+    np.testing.assert_allclose(np.asarray(s1.weights), np.asarray(s0.weights) - lr * g, rtol=1e-5, atol=1e-7)
+
+
+def test_vmapped_trainer_equals_separate_runs(tiny):
+    run, fns, conds = tiny
+    cond = _cond(conds, 1)
+    keys = jax.random.split(jax.random.key(0), 2)
+    train = jax.jit(fns.train)
+    st_b, m_b = jax.jit(jax.vmap(fns.train, (0, None)))(keys, cond)
+    for i in range(2):
+        st, m = train(keys[i], cond)
+        for k in ("success", "length"):
+            np.testing.assert_array_equal(np.asarray(m[k]), np.asarray(m_b[k][i]))
+        np.testing.assert_allclose(np.asarray(m["ret"]), np.asarray(m_b["ret"][i]), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(st.weights), np.asarray(st_b.weights[i]), rtol=1e-5, atol=1e-6)
+
+
+class _Interrupt(Exception):
+    pass
+
+
+def test_resume_after_interruption_equals_uninterrupted(tmp_path):
+    run = tiny_run()
+    runner = Runner(run)  # compiled once, shared by the three executions
+    a = tmp_path / "a"
+    summary_a = execute(run, str(a), log=lambda s: None, runner=runner)
+
+    b = tmp_path / "b"
+
+    def interrupt(msg):
+        if msg.startswith("["):  # the progress line printed after the first chunk's checkpoint
+            raise _Interrupt
+
+    with pytest.raises(_Interrupt):
+        execute(run, str(b), log=interrupt, runner=runner)
+    assert not (b / "episodes.csv").exists()
+    logs = []
+    summary_b = execute(run, str(b), log=logs.append, runner=runner)
+    assert any("resumed" in line for line in logs)
+    assert (a / "episodes.csv").read_text() == (b / "episodes.csv").read_text()
+    assert summary_a["conditions"] == summary_b["conditions"]
+    # the results table is complete and tidy
+    rows = (a / "episodes.csv").read_text().strip().splitlines()
+    assert rows[0] == "condition,seed,episode,success,return,length"
+    assert len(rows) == 1 + 2 * 2 * 4
+    # a different configuration in the same directory is refused, not mixed
+    with pytest.raises(ConfigError, match="different configuration"):
+        execute(dataclasses.replace(run, seed=1), str(b), log=lambda s: None)
+
+
+def test_nan_blow_up_is_reported_and_not_written(tmp_path):
+    # a 1e-12 kg puck with the reference damping is explicitly unstable at 1 ms: it must blow up
+    run = tiny_run(env=EnvConfig(time_limit_s=0.6, table=TableConfig(puck_mass_kg=1e-12)), conditions=(LATERAL,))
+    with pytest.raises(PhysicsError, match=r"condition 'lateral', seed \d+, episode \d+, control step \d+"):
+        execute(run, str(tmp_path), log=lambda s: None)
+    assert not (tmp_path / "episodes.csv").exists() and not (tmp_path / "summary.json").exists()
+
+
+@pytest.mark.parametrize(
+    "patch, match",
+    [
+        ({"n_seeds": -1}, "n_seeds"),
+        ({"n_episodes": 5}, "multiple"),
+        ({"agent": {"reservoir": {"n_neuron": 10}}}, "unknown config key"),
+        ({"agent": {"readout": {"learning_rate": "fast"}}}, "learning_rate must be a number"),
+        ({"agent": {"readout": {"optimizer": "rmsprop"}}}, "optimizer"),
+        ({"conditions": [{"name": "bad", "speed_min_mps": 2.0, "speed_max_mps": 1.0}]}, "min > max"),
+        ({"conditions": [{"name": "off", "x_m": 2.6}]}, "outside the table"),
+        ({"env": {"time_limit_s": -1.0}}, "time_limit_s"),
+    ],
+)
+def test_bad_configs_rejected(patch, match):
+    base = to_dict(RunConfig())
+
+    def merge(d, p):
+        for k, v in p.items():
+            d[k] = merge(d[k], v) if isinstance(v, dict) and isinstance(d.get(k), dict) else v
+        return d
+
+    with pytest.raises(ConfigError, match=match):
+        build_run_config(merge(base, patch))
+
+
+def test_config_yaml_mirrors_the_dataclasses():
+    with open(os.path.join(ROOT, "conf", "config.yaml")) as f:
+        data = yaml.safe_load(f)
+    data.pop("defaults")  # Hydra's directives, not part of the run's configuration
+    assert to_dict(build_run_config(data)) == to_dict(RunConfig())
+
+
+@pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range"])
+def test_experiments_compose_and_validate(name):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=os.path.join(ROOT, "conf"), version_base=None):
+        cfg = compose(config_name="config", overrides=[f"+experiment={name}"])
+    run = build_run_config(OmegaConf.to_container(cfg, resolve=False))
+    assert run.name == name
+    if name != "smoke":
+        assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
+        assert len(run.conditions) == 4
+
+
+def test_cli_rejects_unknown_experiment_and_bad_values():
+    cmd = [sys.executable, "-m", "airhockey_jax.sweep"]
+    bad = subprocess.run(cmd + ["+experiment=nope"], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode != 0 and "experiment" in bad.stderr and "nope" in bad.stderr
+    neg = subprocess.run(cmd + ["n_seeds=-2", "hydra.run.dir=/tmp/_ahj_never"], capture_output=True, text=True, cwd=ROOT)
+    assert neg.returncode == 2 and "n_seeds must be >= 1" in neg.stderr
+
+
+def test_learning_improves_on_the_stationary_puck():
+    """From a uniform policy (zero readout) to a clearly better one on the paper's first task."""
+    run = RunConfig(
+        n_seeds=3, n_episodes=120, conditions=(ConditionConfig(),),
+        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=128), readout=ReadoutConfig(learning_rate=2e-6, init_std=0.0)),
+    )
+    fns = make_train(run.train_config())
+    cond = _cond(conditions_pytree(run), 0)
+    keys = jax.random.split(jax.random.key(42), run.n_seeds)
+    init = jax.vmap(fns.init, (0, None))(keys, cond)
+    final, metrics = jax.jit(jax.vmap(fns.train, (0, None)))(keys, cond)
+
+    def evaluate(state):
+        eval_keys = jax.random.split(jax.random.key(7), 16)
+        ep = lambda st: jax.vmap(fns.episode, (None, None, None, 0))(st.weights, st.reservoir, cond, eval_keys)[0]
+        return jax.device_get(jax.jit(jax.vmap(ep))(state))
+
+    before, after = evaluate(init), evaluate(final)
+    assert after["success"].mean() >= 0.9
+    assert after["success"].mean() >= before["success"].mean() + 0.25
+    assert after["length"].mean() <= 0.8 * before["length"].mean()
+    online = np.asarray(metrics["success"]).reshape(run.n_seeds, -1)
+    assert online[:, -20:].mean() > online[:, :20].mean()
