@@ -1,0 +1,219 @@
+"""Benchmarks (figures, not tests): `python -m airhockey_jax.bench {env,agent} [--lanes ...]`.
+
+env   : environment control steps per second (each 20 physics substeps with primitives, IK and
+        the joint controller) of the MJX env at several lane counts, side by side with the same
+        MJCF stepped by plain MuJoCo: `mujoco.rollout` on every core (physics only, open-loop
+        torques: an upper bound for plain MuJoCo) and a plain Python loop with the same
+        controller written in NumPy.
+agent : full-agent control steps per second (encoder, 20 ms reservoir, readout, e-prop,
+        20 physics substeps) of the trainer at several lane counts, its compile time, and the
+        extrapolated wall time of the whole paper (8 conditions x 10 seeds x 2000 episodes).
+Prints a table last; `--json PATH` also writes the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from airhockey_jax.config import AgentConfig, EnvConfig, ReservoirConfig
+from airhockey_jax.env import AirHockeyEnv, make_task
+
+
+def _device() -> str:
+    d = jax.devices()[0]
+    return f"{d.platform}:{getattr(d, 'device_kind', '')} ({os.cpu_count()} CPU cores)"
+
+
+def _commit() -> str:
+    try:
+        here = os.path.dirname(os.path.abspath(__file__))
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=here).stdout.strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
+def bench_mjx_env(lanes: int, n_steps: int, cfg: EnvConfig):
+    env = AirHockeyEnv(cfg)
+    task = make_task(cfg, x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
+
+    def run(key):
+        _, state = env.reset(key, task)
+
+        def body(s, t):
+            a = (jax.random.uniform(jax.random.fold_in(key, t)) < 0.5).astype(jnp.int32)
+            _, s, r, _, _ = env.step(s, a, task)
+            return s, r
+
+        return jax.lax.scan(body, state, jnp.arange(n_steps))[1].sum()
+
+    f = jax.jit(jax.vmap(run))
+    keys = jax.random.split(jax.random.key(0), lanes)
+    t0 = time.perf_counter()
+    f = f.lower(keys).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(f(keys))
+    t0 = time.perf_counter()
+    jax.block_until_ready(f(jax.random.split(jax.random.key(1), lanes)))
+    dt = time.perf_counter() - t0
+    return lanes * n_steps / dt, compile_s
+
+
+def bench_mujoco_rollout(lanes: int, n_steps: int, cfg: EnvConfig):
+    import mujoco
+    from mujoco import rollout
+
+    from airhockey_jax.table import make_model
+
+    m = make_model(cfg)
+    nsub = cfg.n_substeps
+    d0 = mujoco.MjData(m)
+    env = AirHockeyEnv(cfg)
+    d0.qpos[:3] = env.home_q
+    d0.qvel[4] = -1.2
+    d0.qpos[3] = 1.0 - 1.51
+    d0.qpos[4] = 0.45
+    state0 = np.zeros(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(m, d0, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    init = np.tile(state0, (lanes, 1))
+    ctrl = np.random.default_rng(0).uniform(-5, 5, (lanes, n_steps * nsub, m.nu))
+    datas = [mujoco.MjData(m) for _ in range(os.cpu_count() or 1)]
+    with rollout.Rollout(nthread=len(datas)) as r:
+        r.rollout([m] * lanes, datas, init, ctrl)  # warm-up
+        t0 = time.perf_counter()
+        r.rollout([m] * lanes, datas, init, ctrl)
+        dt = time.perf_counter() - t0
+    return lanes * n_steps / dt
+
+
+def _ik_np(p, arm):
+    """NumPy copy of arm.inverse_kinematics, as a user without JAX would write it."""
+    l1, l2, l3 = arm.link_lengths_m
+    r = np.hypot(*p)
+    p = p / max(r, 1e-9) * np.clip(r, arm.ik_min_radius_m, arm.ik_max_radius_m)
+    r2 = p @ p
+    a, b, c = 4 * l1 * l3, 2 * l2 * (l1 + l3), l1**2 + l2**2 + l3**2 - 2 * l1 * l3 - r2
+    cb = np.clip((-b + np.sqrt(max(b * b - 4 * a * c, 0))) / (2 * a), -1, 1)
+    q2 = np.arccos(cb)
+    psi = np.arctan2(l2 * np.sin(q2) + l3 * np.sin(2 * q2), l1 + l2 * cb + l3 * np.cos(2 * q2))
+    return np.array([np.arctan2(p[1], p[0]) - psi, q2, q2])
+
+
+def bench_python_loop(lanes: int, n_steps: int, cfg: EnvConfig, time_cap_s: float = 20.0):
+    """Plain MuJoCo + NumPy controller, one lane after another; time-capped and extrapolated."""
+    import mujoco
+
+    from airhockey_jax.table import make_model
+
+    m = make_model(cfg)
+    arm = cfg.arm
+    kp, kd = np.asarray(arm.kp_Nmprad), np.asarray(arm.kd_Nmsprad)
+    env = AirHockeyEnv(cfg)
+    done_steps, t0 = 0, time.perf_counter()
+    rng = np.random.default_rng(0)
+    for _ in range(lanes):
+        d = mujoco.MjData(m)
+        d.qpos[:3] = env.home_q
+        qdf = np.zeros(3)
+        for _ in range(n_steps):
+            target = np.array(cfg.primitives.forward_xy_m if rng.random() < 0.5 else cfg.primitives.home_xy_m)
+            q_des = _ik_np(target, arm)  # quintic sampling and feed-forward omitted: a lower bound on cost
+            for _ in range(cfg.n_substeps):
+                tau = kp * (q_des - d.qpos[:3]) + kd * (0 - qdf) + d.qfrc_bias[:3]
+                d.ctrl[:] = np.clip(tau, -np.asarray(arm.torque_limit_Nm), arm.torque_limit_Nm)
+                mujoco.mj_step(m, d)
+                qdf = 0.274 * d.qvel[:3] + 0.726 * qdf
+            done_steps += 1
+            if time.perf_counter() - t0 > time_cap_s:
+                return done_steps / (time.perf_counter() - t0), True
+    return done_steps / (time.perf_counter() - t0), False
+
+
+def bench_agent(lanes: int, n_updates: int, n_neurons: int):
+    """Trainer throughput: lanes = seeds x trials_per_update of one condition."""
+    from airhockey_jax.experiment import ConditionConfig, RunConfig, conditions_pytree
+    from airhockey_jax.train import make_train
+
+    trials = 2
+    run = RunConfig(n_seeds=max(lanes // trials, 1), n_episodes=2, chunk_episodes=2,
+                    conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),),
+                    agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)))
+    fns = make_train(run.train_config())
+    cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
+    keys = jax.random.split(jax.random.key(0), run.n_seeds)
+    state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
+    f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, n_updates)), donate_argnums=0)
+    t0 = time.perf_counter()
+    f = f.lower(state).compile()
+    compile_s = time.perf_counter() - t0
+    state, _ = f(state)
+    jax.block_until_ready(state)
+    t0 = time.perf_counter()
+    state, m = f(state)
+    jax.block_until_ready(m)
+    dt = time.perf_counter() - t0
+    steps = run.n_seeds * trials * n_updates * run.env.max_steps
+    return steps / dt, compile_s, dt / n_updates
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("mode", choices=["env", "agent"])
+    ap.add_argument("--lanes", type=int, nargs="+", default=None)
+    ap.add_argument("--steps", type=int, default=50, help="control steps per lane (env mode)")
+    ap.add_argument("--updates", type=int, default=3, help="updates timed (agent mode)")
+    ap.add_argument("--neurons", type=int, default=1020)
+    ap.add_argument("--baselines", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    gpu = jax.devices()[0].platform == "gpu"
+    lanes = args.lanes or ([1, 160, 1024, 8192] if gpu else ([1, 16, 256] if args.mode == "env" else [2, 16, 160]))
+    if any(n < 1 for n in lanes):
+        ap.error("--lanes must be positive")
+    cfg = EnvConfig()
+    rows = []
+    for n in lanes:
+        row = {"lanes": n}
+        if args.mode == "env":
+            row["mjx_steps_per_s"], row["compile_s"] = bench_mjx_env(n, args.steps, cfg)
+            if args.baselines:
+                row["mujoco_rollout_steps_per_s"] = bench_mujoco_rollout(n, args.steps, cfg)
+                row["python_loop_steps_per_s"], row["python_loop_capped"] = bench_python_loop(n, args.steps, cfg)
+        else:
+            row["agent_steps_per_s"], row["compile_s"], row["s_per_update"] = bench_agent(n, args.updates, args.neurons)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    meta = {"mode": args.mode, "device": _device(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
+            "jax": jax.__version__, "python": platform.python_version(), "steps_per_lane": args.steps}
+    if args.mode == "agent":
+        # whole paper: 8 conditions x 10 seeds x 2 trials = 160 lanes, 1000 updates
+        at160 = [r for r in rows if r["lanes"] == 160]
+        if at160:
+            meta["paper_estimate_s"] = at160[0]["s_per_update"] * 1000 + at160[0]["compile_s"]
+    print(f"\n# {args.mode} benchmark on {meta['device']}, commit {meta['commit']}, {meta['date']}, jax {meta['jax']}")
+    cols = [k for k in rows[0] if k != "lanes"]
+    print("| lanes | " + " | ".join(cols) + " |")
+    print("|---" * (len(cols) + 1) + "|")
+    for r in rows:
+        print(f"| {r['lanes']} | " + " | ".join(f"{r[c]:.4g}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |")
+    if args.mode == "env" and args.baselines:
+        for r in rows:
+            print(f"lanes {r['lanes']}: MJX / rollout = {r['mjx_steps_per_s'] / r['mujoco_rollout_steps_per_s']:.3g}, "
+                  f"MJX / python loop = {r['mjx_steps_per_s'] / r['python_loop_steps_per_s']:.3g}")
+    if "paper_estimate_s" in meta:
+        print(f"whole paper (160 lanes x 1000 updates) estimated: {meta['paper_estimate_s']:.0f} s including compile")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
