@@ -167,7 +167,7 @@ def test_config_yaml_mirrors_the_dataclasses():
     assert to_dict(build_run_config(data)) == to_dict(RunConfig())
 
 
-@pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range"])
+@pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper"])
 def test_experiments_compose_and_validate(name):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -178,7 +178,7 @@ def test_experiments_compose_and_validate(name):
     assert run.name == name
     if name != "smoke":
         assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
-        assert len(run.conditions) == 4
+        assert len(run.conditions) == (8 if name == "paper" else 4)
 
 
 def test_cli_rejects_unknown_experiment_and_bad_values():
