@@ -226,7 +226,7 @@ class ReadoutConfig:
 
     n_actions: int = 2
     filter_frames: float = 2.0  # s <- exp(-1 / filter_frames) s + counts, per control step
-    init_std: float = 0.01
+    init_std: float = 0.001  # near-random start: logit spread ~0.1 at 1020 neurons (0.01 gives ~0.9)
     learning_rate: float = 2.5e-7  # plain SGD at 1020 neurons; scale ~1/N_neurons
     gamma: float = 0.998  # eligibility trace decay per control step
     trials_per_update: int = 2

@@ -32,6 +32,7 @@ class ConditionConfig:
     speed_min_mps: float = 0.0
     speed_max_mps: float = 0.0
     heading_deg: float = -90.0  # launch direction, 0 = +x (away from the robot), -90 = toward -y
+    panel: str = ""  # Fig. 2c panel this condition is drawn in ("" = the run's name)
 
 
 @dataclasses.dataclass(frozen=True)

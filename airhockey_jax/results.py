@@ -70,22 +70,27 @@ def _atomic(path, data, mode="w"):
     os.replace(tmp, path)
 
 
-def plot_learning_curves(names, success, title, path):
+def plot_learning_curves(names, panels, success, path):
+    """Fig. 2c: mean and inter-quartile band over seeds of the smoothed success, a panel each."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    order = list(dict.fromkeys(panels))
+    fig, axes = plt.subplots(1, len(order), figsize=(6 * len(order), 4), squeeze=False, sharey=True)
     ep = np.arange(1, success.shape[-1] + 1)
     for c, name in enumerate(names):
+        ax = axes[0, order.index(panels[c])]
         smooth = moving_average(success[c].astype(np.float64))
         lo, hi = np.percentile(smooth, [25, 75], axis=0)
         (line,) = ax.plot(ep, smooth.mean(0), label=name)
-        ax.fill_between(ep, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
-    ax.set(xlabel="episode", ylabel=f"success ({SMOOTH_EPISODES}-episode moving average)", ylim=(-0.02, 1.02), title=title)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+        ax.fill_between(ep, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+    for ax, title in zip(axes[0], order):
+        ax.set(xlabel="episode", ylim=(-0.02, 1.02), title=title)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel(f"success ({SMOOTH_EPISODES}-episode moving average)")
     fig.tight_layout()
     tmp = path + ".tmp.png"
     fig.savefig(tmp, dpi=120)
@@ -145,6 +150,7 @@ def write_all(run, out_dir, metrics, before, after, wall_s) -> dict:
     }
     _atomic(os.path.join(out_dir, "episodes.csv"), episodes_csv(names, metrics))
     _atomic(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
-    plot_learning_curves(names, metrics["success"], run.name, os.path.join(out_dir, "fig2c_learning_curves.png"))
+    panels = [c.panel or run.name for c in run.conditions]
+    plot_learning_curves(names, panels, metrics["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
     plot_policy(names, before_traj, after_traj, run.env.control_dt_s, os.path.join(out_dir, "fig2ab_policy.png"))
     return summary

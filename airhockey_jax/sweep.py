@@ -146,7 +146,11 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
 
     after = jax.device_get(runner.evaluate(state))
     summary = results.write_all(run, out_dir, metrics, before, after, wall_s=time.time() - t0)
-    log(json.dumps(summary["conditions"], indent=1))
+    for name, c in summary["conditions"].items():
+        ev = summary["evaluation"][name]
+        log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"
+            f"{c['final_success_iqr'][1]:.2f}), episodes to 90 %: {c['episodes_to_90pct']}, to 95 %: "
+            f"{c['episodes_to_95pct']}; evaluation {ev['success_before']:.2f} -> {ev['success_after']:.2f}")
     return summary
 
 

@@ -25,6 +25,7 @@ conditions:
   speed_min_mps: 0.0
   speed_max_mps: 0.0
   heading_deg: -90.0
+  panel: ''
 env:
   table:
     half_length_m: 0.974
@@ -108,7 +109,7 @@ agent:
   readout:
     n_actions: 2
     filter_frames: 2.0
-    init_std: 0.01
+    init_std: 0.001
     learning_rate: 2.5e-07
     gamma: 0.998
     trials_per_update: 2
