@@ -44,6 +44,8 @@ class RunConfig:
     chunk_episodes: int = 50  # checkpoint and progress granularity; does not change results
     eval_episodes: int = 4  # per condition and seed, before and after training
     conditions: Tuple[ConditionConfig, ...] = (ConditionConfig(),)
+    n_devices: int = 0  # devices to shard the lanes over; 0 = all visible (results do not depend on it)
+    distributed: bool = False  # call jax.distributed.initialize() first (several hosts)
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()
 
@@ -52,6 +54,8 @@ class RunConfig:
 
     def validate(self) -> None:
         self.train_config().validate()
+        if self.n_devices < 0:
+            raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
         for name in ("n_seeds", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -110,6 +114,10 @@ def _convert(tp, value, path: str):
         if isinstance(value, bool) or not (isinstance(value, int) or (isinstance(value, float) and value.is_integer())):
             raise ConfigError(f"{path} must be an integer, got {value!r}")
         return int(value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path} must be true or false, got {value!r}")
+        return value
     if tp is str:
         if not isinstance(value, str):
             raise ConfigError(f"{path} must be a string, got {value!r}")

@@ -129,7 +129,7 @@ def plot_policy(names, before, after, dt_s, path):
     os.replace(tmp, path)
 
 
-def write_all(run, out_dir, metrics, before, after, wall_s) -> dict:
+def write_all(run, out_dir, metrics, before, after, wall_s, write=True) -> dict:
     names = [c.name for c in run.conditions]
     before_summ, before_traj = before
     after_summ, after_traj = after
@@ -148,6 +148,8 @@ def write_all(run, out_dir, metrics, before, after, wall_s) -> dict:
             for c, name in enumerate(names)
         },
     }
+    if not write:
+        return summary
     _atomic(os.path.join(out_dir, "episodes.csv"), episodes_csv(names, metrics))
     _atomic(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
     panels = [c.panel or run.name for c in run.conditions]

@@ -22,6 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import yaml
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 from omegaconf import DictConfig, OmegaConf
 
 from airhockey_jax import results
@@ -53,25 +55,41 @@ def seed_keys(run: RunConfig):
 def _result_config(run: RunConfig) -> dict:
     """The parts of the config that determine results (chunking and evaluation do not)."""
     d = to_dict(run)
-    for k in ("chunk_episodes", "eval_episodes", "name"):
+    for k in ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed"):
         d.pop(k)
     return d
 
 
 class Runner:
-    """The compiled, lane-batched pieces of one run."""
+    """The compiled, lane-batched pieces of one run.
+
+    Lanes are conditions x seeds flattened (lane c * n_seeds + s) and vmapped once; with several
+    devices the lane axis is sharded over a 1-D mesh (`NamedSharding`), so each device runs its
+    share of the lanes and XLA partitions the same program (issue 6).
+    """
 
     def __init__(self, run: RunConfig):
         self.run = run
         self.fns = make_train(run.train_config())
-        self.conditions = conditions_pytree(run)
-        self.keys = seed_keys(run)
+        C, S = len(run.conditions), run.n_seeds
+        self.n_lanes = C * S
+        devices = jax.devices() if run.n_devices == 0 else jax.devices()[: run.n_devices]
+        if run.n_devices > len(jax.devices()):
+            raise ConfigError(f"n_devices={run.n_devices} but only {len(jax.devices())} device(s) are visible")
+        if self.n_lanes % len(devices):
+            raise ConfigError(f"{C} condition(s) x {S} seed(s) = {self.n_lanes} lanes do not divide over "
+                              f"{len(devices)} devices; change n_seeds or set n_devices")
+        self.mesh = Mesh(np.array(devices), ("lanes",))
+        place = lambda tree: jax.device_put(tree, NamedSharding(self.mesh, P("lanes")))
+        conds = conditions_pytree(run)
+        self.conditions = place(jax.tree.map(lambda x: jnp.repeat(x, S, axis=0), conds))
+        self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
         trials = run.agent.readout.trials_per_update
         self.updates_per_chunk = run.chunk_episodes // trials
-        lanes = lambda f, cond_axis=0: jax.vmap(jax.vmap(f, (0, None)), (None, cond_axis))
-        self.init = jax.jit(lanes(self.fns.init))
+        init = lambda k, c: self.fns.init(jax.random.wrap_key_data(k), c)
+        self.init = jax.jit(jax.vmap(init))
         run_chunk = lambda st, c: self.fns.run(st, c, self.updates_per_chunk)
-        self.run_chunk = jax.jit(jax.vmap(jax.vmap(run_chunk, (0, None)), (0, 0)), donate_argnums=0)
+        self.run_chunk = jax.jit(jax.vmap(run_chunk), donate_argnums=0)
 
         def evaluate(state, cond, key):
             keys = jax.random.split(key, run.eval_episodes)
@@ -79,8 +97,21 @@ class Runner:
             return summ, {k: traj[k] for k in ("p_forward", "distance_m", "valid", "action", "success")}
 
         eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-        self.evaluate = jax.jit(lambda st: jax.vmap(jax.vmap(evaluate, (0, None, None)), (0, 0, None))(
-            st, self.conditions, eval_key))
+        self.evaluate = jax.jit(lambda st: jax.vmap(evaluate, (0, 0, None))(st, self.conditions, eval_key))
+
+    def grid(self, tree):
+        """Host copy with the lane axis split into (condition, seed)."""
+        C, S = len(self.run.conditions), self.run.n_seeds
+        return jax.tree.map(lambda x: np.asarray(x).reshape(C, S, *np.shape(x)[1:]), _fetch(tree))
+
+
+def _fetch(tree):
+    """Device -> host; across processes (multi-host runs) via an all-gather."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(tree, tiled=True)
+    return jax.device_get(tree)
 
 
 def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = None) -> dict:
@@ -90,8 +121,10 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
     """
     import orbax.checkpoint as ocp
 
+    lead = jax.process_index() == 0  # in multi-host runs one process writes the files
     os.makedirs(out_dir, exist_ok=True)
-    _atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
+    if lead:
+        _atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
     runner = Runner(run) if runner is None else runner
     assert runner.run == run
     C, S = len(run.conditions), run.n_seeds
@@ -102,7 +135,7 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
 
     t0 = time.time()
     state = runner.init(runner.keys, runner.conditions)
-    before = jax.device_get(runner.evaluate(state))  # the untrained agent (init is deterministic)
+    before = runner.grid(runner.evaluate(state))  # the untrained agent (init is deterministic)
     ckpt_dir = os.path.abspath(os.path.join(out_dir, "checkpoints"))
     manager = ocp.CheckpointManager(ckpt_dir, options=ocp.CheckpointManagerOptions(max_to_keep=2, create=True))
     fingerprint = json.dumps(_result_config(run), sort_keys=True)
@@ -119,13 +152,13 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
         metrics = {k: np.asarray(v) for k, v in restored["metrics"].items()}
         start_chunk = latest
         log(f"resumed from checkpoint after {start_chunk * run.chunk_episodes} episodes")
-    else:
+    elif lead:
         _atomic_write(fp_path, fingerprint)
 
     t_run = time.time()
     for chunk in range(start_chunk, n_chunks):
         state, m = runner.run_chunk(state, runner.conditions)
-        m = jax.device_get(m)  # (C, S, updates, trials)
+        m = runner.grid(m)  # (C, S, updates, trials)
         nan = np.asarray(m["nan_step"]) >= 0
         if nan.any():
             c, s, u, k = np.argwhere(nan)[0]
@@ -144,8 +177,8 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
             f"(last chunk, all lanes) | elapsed {_fmt(time.time() - t0)} | remaining ~{_fmt(rate * (n_chunks - chunk - 1))}")
     manager.wait_until_finished()
 
-    after = jax.device_get(runner.evaluate(state))
-    summary = results.write_all(run, out_dir, metrics, before, after, wall_s=time.time() - t0)
+    after = runner.grid(runner.evaluate(state))
+    summary = results.write_all(run, out_dir, metrics, before, after, wall_s=time.time() - t0, write=lead)
     for name, c in summary["conditions"].items():
         ev = summary["evaluation"][name]
         log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"
@@ -170,9 +203,12 @@ def main(cfg: DictConfig) -> None:
     except ConfigError as e:
         print(f"configuration error: {e}", file=sys.stderr)
         sys.exit(2)
+    if run.distributed:
+        jax.distributed.initialize()  # coordinator, process count and id from the environment
     out_dir = hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
     print(f"airhockey_jax: {run.name}: {len(run.conditions)} condition(s) x {run.n_seeds} seed(s) x "
-          f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, on {jax.devices()[0].platform}; "
+          f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, on {jax.device_count()} "
+          f"{jax.devices()[0].platform} device(s); "
           f"writing to {out_dir}", flush=True)
     try:
         execute(run, out_dir, log=lambda s: print(s, flush=True))

@@ -26,6 +26,8 @@ conditions:
   speed_max_mps: 0.0
   heading_deg: -90.0
   panel: ''
+n_devices: 0
+distributed: false
 env:
   table:
     half_length_m: 0.974

@@ -1,0 +1,40 @@
+"""Lanes sharded over several (forced host) devices give the results of one device (issue 6)."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+SCRIPT = textwrap.dedent(
+    """
+    import sys, jax
+    sys.path.insert(0, {tests!r})
+    from test_train import tiny_run
+    from airhockey_jax.sweep import Runner, execute
+    import dataclasses
+    assert jax.device_count() == 4, jax.devices()
+    one = dataclasses.replace(tiny_run(), n_devices=1)
+    four = dataclasses.replace(tiny_run(), n_devices=4)
+    r = Runner(four)
+    assert len(r.conditions.task.x_m.sharding.device_set) == 4  # the lanes really are spread
+    execute(one, sys.argv[1], log=lambda s: None)
+    execute(four, sys.argv[2], log=lambda s: None, runner=r)
+    """
+)
+
+
+def test_sharded_run_equals_single_device(tmp_path):
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    a, b = tmp_path / "one", tmp_path / "four"
+    code = SCRIPT.format(tests=os.path.join(ROOT, "tests"))
+    proc = subprocess.run([sys.executable, "-c", code, str(a), str(b)], env=env, cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows_a = (a / "episodes.csv").read_text().splitlines()
+    rows_b = (b / "episodes.csv").read_text().splitlines()
+    assert len(rows_a) == len(rows_b) > 1
+    for ra, rb in zip(rows_a[1:], rows_b[1:]):
+        ca, cb = ra.split(","), rb.split(",")
+        assert ca[:4] == cb[:4] and ca[5] == cb[5]  # condition, seed, episode, success, length
+        assert abs(float(ca[4]) - float(cb[4])) < 1e-3  # return, within float tolerance
