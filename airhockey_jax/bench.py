@@ -137,6 +137,84 @@ def bench_python_loop(lanes: int, n_steps: int, cfg: EnvConfig, time_cap_s: floa
     return done_steps / (time.perf_counter() - t0), False
 
 
+def _numpy_agent_worker(args):
+    """One process of the baseline: full agent in NumPy + plain MuJoCo, lanes in turn, time-capped."""
+    n_neurons, time_cap_s, seed = args
+    import mujoco
+
+    from airhockey_jax import reservoir as res
+    from airhockey_jax.config import ReadoutConfig
+    from airhockey_jax.table import make_model
+
+    cfg, rcfg, ocfg = EnvConfig(), ReservoirConfig(n_neurons=n_neurons), ReadoutConfig()
+    arm = cfg.arm
+    p = jax.device_get(res.init_params(jax.random.key(seed), rcfg, 60))
+    w_in, tau_m, tau_s, tau_a = p.w_in_pA, p.tau_mem_ms, p.tau_syn_ms, p.tau_ahp_ms
+    gain, thr, refr = p.gain_ratio, p.threshold_pA, p.refractory_ms
+    dsyn, dahp = np.exp(-1.0 / tau_s), np.exp(-1.0 / tau_a)
+    m = make_model(cfg)
+    rng = np.random.default_rng(seed)
+    w = rng.normal(0, ocfg.init_std, (n_neurons, 2))
+    lo = np.array([0.536, -0.519, -1.5, -1.5, 0.536, -0.519])
+    hi = np.array([2.484, 0.519, 1.5, 1.5, 2.484, 0.519])
+    centres = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, 10)[None]
+    sigma = (hi - lo) / 9
+    kp, kd, tlim = np.asarray(arm.kp_Nmprad), np.asarray(arm.kd_Nmsprad), np.asarray(arm.torque_limit_Nm)
+    q_home = _ik_np(np.array(cfg.primitives.home_xy_m), arm)
+    steps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < time_cap_s:
+        d = mujoco.MjData(m)
+        d.qpos[:3] = q_home
+        d.qpos[3:5] = (1.0 - 1.51, 0.45)
+        d.qvel[4] = -1.2
+        i_mem, i_syn, i_ahp, ref_left = (np.zeros(n_neurons) for _ in range(4))
+        s_f, trace, grad, qdf = np.zeros(n_neurons), np.zeros((n_neurons, 2)), np.zeros((n_neurons, 2)), np.zeros(3)
+        for _ in range(cfg.max_steps):
+            obs = np.concatenate([d.qpos[3:5] + (1.51, 0), d.qvel[3:5], [0.7, 0.0]])
+            x = np.clip(obs, lo, hi)
+            rates = (140 * np.exp(-((x[:, None] - centres) ** 2) / (2 * sigma[:, None] ** 2))).ravel()
+            cum = np.floor(rates[None] * (np.arange(21)[:, None] * 1e-3) + 0.5)
+            spikes_in = cum[1:] - cum[:-1]
+            counts = np.zeros(n_neurons)
+            for k in range(20):
+                i_syn = i_syn * dsyn + w_in @ spikes_in[k]
+                drive = gain * np.maximum(i_syn - i_ahp, 0)
+                fb = rcfg.feedback_gain * i_mem / (1 + np.exp(-(i_mem - rcfg.feedback_threshold_pA) / rcfg.feedback_norm_pA))
+                i_mem = np.maximum(i_mem + (-i_mem + drive + fb) / tau_m, 0)
+                active = ref_left <= 0
+                i_mem = np.where(active, i_mem, 0.0)
+                spk = active & (i_mem >= thr)
+                i_mem = np.where(spk, 0.0, i_mem)
+                ref_left = np.where(spk, refr, ref_left - 1)
+                i_ahp = i_ahp * dahp + rcfg.ahp_jump_pA * spk
+                counts += spk
+            s_f = np.exp(-0.5) * s_f + counts
+            z = s_f @ w
+            pi = np.exp(z - z.max())
+            pi /= pi.sum()
+            a = int(rng.random() < pi[1])
+            trace = ocfg.gamma * trace + s_f[:, None] * (pi - np.eye(2)[a])[None]
+            q_des = _ik_np(np.array(cfg.primitives.forward_xy_m if a else cfg.primitives.home_xy_m), arm)
+            for _ in range(cfg.n_substeps):
+                tau = kp * (q_des - d.qpos[:3]) - kd * qdf + d.qfrc_bias[:3]
+                d.ctrl[:] = np.clip(tau, -tlim, tlim)
+                mujoco.mj_step(m, d)
+                qdf = 0.274 * d.qvel[:3] + 0.726 * qdf
+            grad += -0.1 * trace
+            steps += 1
+    return steps / (time.perf_counter() - t0)
+
+
+def bench_numpy_agent(n_neurons: int, time_cap_s: float = 20.0, processes: int | None = None):
+    """Baseline control steps/s of the agent without JAX, one process per CPU core."""
+    import multiprocessing as mp
+
+    n = processes or os.cpu_count() or 1
+    with mp.get_context("spawn").Pool(n) as pool:
+        rates = pool.map(_numpy_agent_worker, [(n_neurons, time_cap_s, i) for i in range(n)])
+    return float(sum(rates)), n
+
+
 def bench_agent(lanes: int, n_updates: int, n_neurons: int):
     """Trainer throughput: lanes = seeds x trials_per_update of one condition."""
     from airhockey_jax.experiment import ConditionConfig, RunConfig, conditions_pytree
@@ -193,6 +271,14 @@ def main(argv=None):
         print(json.dumps(row), flush=True)
     meta = {"mode": args.mode, "device": _device(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
             "jax": jax.__version__, "python": platform.python_version(), "steps_per_lane": args.steps}
+    if args.mode == "agent" and args.baselines:
+        # Lanes are independent and the baseline is CPU-bound, so its throughput does not
+        # depend on the lane count once every core is busy: one measurement serves every row.
+        base, nproc = bench_numpy_agent(args.neurons)
+        meta["numpy_agent_steps_per_s"], meta["numpy_agent_processes"] = base, nproc
+        for r in rows:  # fewer lanes than cores keep only that many cores busy
+            r["numpy_agent_steps_per_s"] = base * min(r["lanes"], nproc) / nproc
+            r["ratio"] = r["agent_steps_per_s"] / r["numpy_agent_steps_per_s"]
     if args.mode == "agent":
         # whole paper: 8 conditions x 10 seeds x 2 trials = 160 lanes, 1000 updates
         at160 = [r for r in rows if r["lanes"] == 160]
