@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from typing import Any, Dict, Tuple
+from typing import Any, Dict, Optional, Tuple
 
 import jax
 import jax.numpy as jnp
@@ -36,6 +36,20 @@ class ConditionConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class DistributedConfig:
+    """Several hosts: one process per host, all running the same command.
+
+    Under Slurm or Open MPI `enabled: true` is enough (JAX detects the rest); otherwise give the
+    coordinator's host:port, the number of processes and this process's id.
+    """
+
+    enabled: bool = False
+    coordinator_address: Optional[str] = None
+    num_processes: Optional[int] = None
+    process_id: Optional[int] = None
+
+
+@dataclasses.dataclass(frozen=True)
 class RunConfig:
     name: str = "default"
     seed: int = 0  # reservoir seed s of the run uses fold_in(key(seed), s)
@@ -45,7 +59,7 @@ class RunConfig:
     eval_episodes: int = 4  # per condition and seed, before and after training
     conditions: Tuple[ConditionConfig, ...] = (ConditionConfig(),)
     n_devices: int = 0  # devices to shard the lanes over; 0 = all visible (results do not depend on it)
-    distributed: bool = False  # call jax.distributed.initialize() first (several hosts)
+    distributed: DistributedConfig = DistributedConfig()
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()
 

@@ -203,8 +203,10 @@ def main(cfg: DictConfig) -> None:
     except ConfigError as e:
         print(f"configuration error: {e}", file=sys.stderr)
         sys.exit(2)
-    if run.distributed:
-        jax.distributed.initialize()  # coordinator, process count and id from the environment
+    if run.distributed.enabled:
+        d = run.distributed
+        jax.distributed.initialize(coordinator_address=d.coordinator_address, num_processes=d.num_processes,
+                                   process_id=d.process_id)
     out_dir = hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
     print(f"airhockey_jax: {run.name}: {len(run.conditions)} condition(s) x {run.n_seeds} seed(s) x "
           f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, on {jax.device_count()} "

@@ -27,7 +27,11 @@ conditions:
   heading_deg: -90.0
   panel: ''
 n_devices: 0
-distributed: false
+distributed:
+  enabled: false
+  coordinator_address: null
+  num_processes: null
+  process_id: null
 env:
   table:
     half_length_m: 0.974
