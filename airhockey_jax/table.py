@@ -33,7 +33,6 @@ from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig
 
 ARM_JOINTS = ("joint_1", "joint_2", "joint_3")
 PUCK_JOINTS = ("puck_x", "puck_y", "puck_yaw")
-RIM_GEOMS = ("rim_left", "rim_right", "rim_home_l", "rim_home_r", "rim_away_l", "rim_away_r")
 
 
 def _v(*xs) -> str:

@@ -114,7 +114,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                        ended=c["ended"] | done)
             out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
                        action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
-                       obs=obs2, rate_hz=counts.mean() / (cfg.env.control_dt_s))
+                       obs=obs2)
             return new, out
 
         last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))

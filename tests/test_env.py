@@ -9,6 +9,7 @@ from airhockey_jax import arm as arm_lib
 from airhockey_jax import primitives
 from airhockey_jax.config import ConfigError, EnvConfig
 from airhockey_jax.env import AirHockeyEnv, make_task, rollout
+from airhockey_jax.viz import scripted_policy
 
 
 def test_ik_round_trip_over_workspace(env_cfg):
@@ -66,14 +67,7 @@ def _episodes(env, task, policy, keys):
     return jax.jit(jax.vmap(one))(keys)
 
 
-def _timed_forward(lead_s):
-    """Scripted policy: forward once the puck is due at the centre line within lead_s."""
-
-    def policy(obs, t):
-        eta = jnp.abs(obs[1]) / jnp.maximum(jnp.abs(obs[3]), 1e-3)
-        return (eta <= lead_s).astype(jnp.int32)
-
-    return policy
+_timed_forward = scripted_policy  # forward once the puck is due at the centre line within lead_s
 
 
 @pytest.fixture(scope="module")
@@ -109,12 +103,7 @@ def test_scripted_policy_hits_stationary_puck(env, env_cfg):
 def test_joint_limits_hold_under_both_primitives(env, env_cfg, moving_runs):
     timed, home, rand = moving_runs
     lim = np.asarray(env_cfg.arm.joint_range_rad)
-
-    def joints(run):
-        ee = run["obs"][..., 4:6]
-        return np.asarray(jax.vmap(jax.vmap(lambda p: arm_lib.inverse_kinematics(p, env_cfg.arm)))(ee))
-
-    # observation holds the end effector; check the joint angles through a direct rollout too
+    # full home <-> forward strokes, from rest
     _, state = env.reset_to(jnp.array([1.0, 0.3]), jnp.zeros(2))
     actions = jnp.array(([1] * 25 + [0] * 25) * 2, jnp.int32)
 
@@ -127,8 +116,8 @@ def test_joint_limits_hold_under_both_primitives(env, env_cfg, moving_runs):
     assert np.all(np.abs(q) < lim)
     # full strokes stay within the reference joint velocity limits (+5 % tracking overshoot)
     assert np.all(np.abs(qd) < 1.05 * np.asarray(env_cfg.arm.joint_velocity_limit_radps))
-    for run in (timed, home, rand):
-        assert np.all(np.abs(joints(run)) < lim)
+    for run in (timed, home, rand):  # timed switching, always home, random switching every step
+        assert np.all(np.abs(run["qpos_arm"]) < lim)
         assert np.isfinite(run["obs"]).all()
 
 
