@@ -1,6 +1,7 @@
-"""Top view of the table with the puck and mallet paths of scripted episodes.
+"""Figures of the model: the table's top view and the reservoir's activity.
 
     python -m airhockey_jax.viz --out experiments/table/topview.png
+    python -m airhockey_jax.viz --reservoir experiments/reservoir/activity.png
 
 A scripted policy switches to the forward primitive when the puck is due at the centre line
 within `--lead` seconds (the timing the agent must learn); one episode per start condition.
@@ -44,11 +45,77 @@ def draw_table(ax, cfg: EnvConfig):
         ax.text(px, py + 0.03, lab, fontsize=7, ha="center")
 
 
+def reservoir_activity(path: str, lead_s: float, seed: int = 0):
+    """Spike counts of a default 1020-neuron reservoir along scripted episodes, as a figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from airhockey_jax import encoder as enc
+    from airhockey_jax import reservoir as res
+    from airhockey_jax.config import AgentConfig
+
+    cfg, agent = EnvConfig(), AgentConfig()
+    env = AirHockeyEnv(cfg)
+    rcfg = agent.reservoir
+    params = res.init_params(jax.random.key(seed), rcfg, 60)
+    eparams = enc.make_params(agent.encoder, cfg.table, 1.5)
+    n_window = cfg.n_substeps
+
+    def episode_counts(p, v):
+        obs0, state = env.reset_to(p, v)
+        traj = rollout(env, state, scripted_policy(lead_s))
+        obs = jnp.concatenate([obs0[None], traj["obs"][:-1]])
+
+        def body(neurons, o):
+            spikes = enc.encode(o, eparams, agent.encoder, n_window, rcfg.dt_ms * 1e-3)
+            return res.run_window(neurons, spikes, params, rcfg)
+
+        return jax.lax.scan(body, res.init_state(rcfg), obs)[1], traj["valid"]
+
+    starts = [((1.0, 0.0), (0.0, 0.0)), ((1.0, 0.45), (0.0, -1.0)), ((1.0, 0.45), (0.0, -1.5))]
+    counts, valid = jax.jit(jax.vmap(episode_counts))(jnp.array([s[0] for s in starts]), jnp.array([s[1] for s in starts]))
+    counts, valid = np.asarray(counts), np.asarray(valid)
+    rates = counts / cfg.control_dt_s  # (episode, step, neuron) Hz
+    per_neuron = np.concatenate([rates[e][valid[e]] for e in range(len(starts))])  # (steps, N)
+    mean_rate = per_neuron.mean(0)
+    bound = 1000.0 / (rcfg.refractory_ms + rcfg.dt_ms)
+    stats = dict(mean_rate_hz=float(per_neuron.mean()), max_window_rate_hz=float(per_neuron.max()),
+                 frac_ever_active=float((per_neuron.max(0) > 0).mean()),
+                 frac_active_per_step=float((per_neuron > 0).mean()), refractory_bound_hz=bound)
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    order = np.argsort(-mean_rate)[::4]
+    axes[0].imshow(rates[1][valid[1]][:, order].T, aspect="auto", cmap="Greys", interpolation="nearest",
+                   extent=(0, valid[1].sum() * cfg.control_dt_s, len(order), 0))
+    axes[0].set(xlabel="time (s), lateral launch 1.0 m/s", ylabel="neuron (every 4th, by mean rate)",
+                title="spike counts per 20 ms window")
+    axes[1].hist(mean_rate, bins=40, color="tab:blue")
+    axes[1].set(xlabel="mean rate over the episodes (Hz)", ylabel="neurons",
+                title=f"mean {stats['mean_rate_hz']:.0f} Hz, {100 * stats['frac_ever_active']:.0f} % ever active")
+    for e, (p, v) in enumerate(starts):
+        t = np.arange(valid[e].sum()) * cfg.control_dt_s
+        axes[2].plot(t, rates[e][valid[e]].mean(1), label=f"puck {p}, v {v}")
+    axes[2].axhline(bound, color="k", ls=":", lw=0.8)
+    axes[2].set(xlabel="time in episode (s)", ylabel="population mean rate (Hz)", yscale="log",
+                title=f"refractory bound {bound:.0f} Hz (dotted)")
+    axes[2].legend(fontsize=7)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"wrote {path}: {stats}")
+    return stats
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="experiments/table/topview.png")
     ap.add_argument("--lead", type=float, default=0.36)
+    ap.add_argument("--reservoir", default=None, help="write the reservoir-activity figure here instead")
     args = ap.parse_args(argv)
+    if args.reservoir:
+        reservoir_activity(args.reservoir, args.lead)
+        return
     import matplotlib
 
     matplotlib.use("Agg")
