@@ -63,10 +63,11 @@ def episodes_csv(names, metrics) -> str:
     return buf.getvalue()
 
 
-def _atomic(path, data, mode="w"):
+def atomic_write(path: str, text: str) -> None:
+    """Write via a temporary file and an atomic rename: a reader never sees half a file."""
     tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, mode) as f:
-        f.write(data)
+    with open(tmp, "w") as f:
+        f.write(text)
     os.replace(tmp, path)
 
 
@@ -150,8 +151,8 @@ def write_all(run, out_dir, metrics, before, after, wall_s, write=True) -> dict:
     }
     if not write:
         return summary
-    _atomic(os.path.join(out_dir, "episodes.csv"), episodes_csv(names, metrics))
-    _atomic(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
+    atomic_write(os.path.join(out_dir, "episodes.csv"), episodes_csv(names, metrics))
+    atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
     panels = [c.panel or run.name for c in run.conditions]
     plot_learning_curves(names, panels, metrics["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
     plot_policy(names, before_traj, after_traj, run.env.control_dt_s, os.path.join(out_dir, "fig2ab_policy.png"))

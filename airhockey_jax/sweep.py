@@ -41,13 +41,6 @@ def _fmt(seconds: float) -> str:
     return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
 
 
-def _atomic_write(path: str, text: str) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def seed_keys(run: RunConfig):
     return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run.seed), s))(jnp.arange(run.n_seeds))
 
@@ -123,8 +116,6 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
 
     lead = jax.process_index() == 0  # in multi-host runs one process writes the files
     os.makedirs(out_dir, exist_ok=True)
-    if lead:
-        _atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
     runner = Runner(run) if runner is None else runner
     assert runner.run == run
     C, S = len(run.conditions), run.n_seeds
@@ -153,7 +144,9 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
         start_chunk = latest
         log(f"resumed from checkpoint after {start_chunk * run.chunk_episodes} episodes")
     elif lead:
-        _atomic_write(fp_path, fingerprint)
+        results.atomic_write(fp_path, fingerprint)
+    if lead:  # only now: a refused rerun must not overwrite the config of the run it would mix with
+        results.atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
 
     t_run = time.time()
     for chunk in range(start_chunk, n_chunks):

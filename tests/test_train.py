@@ -122,9 +122,12 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
     rows = (a / "episodes.csv").read_text().strip().splitlines()
     assert rows[0] == "condition,seed,episode,success,return,length"
     assert len(rows) == 1 + 2 * 2 * 4
-    # a different configuration in the same directory is refused, not mixed
+    # a different configuration in the same directory is refused, not mixed, and leaves the
+    # finished run's files as they were
+    config_b = (b / "config.yaml").read_text()
     with pytest.raises(ConfigError, match="different configuration"):
         execute(dataclasses.replace(run, seed=1), str(b), log=lambda s: None)
+    assert (b / "config.yaml").read_text() == config_b
 
 
 def test_nan_blow_up_is_reported_and_not_written(tmp_path):
