@@ -107,6 +107,22 @@ def _ik_np(p, arm):
     return np.array([np.arctan2(p[1], p[0]) - psi, q2, q2])
 
 
+def _numpy_control_step(mujoco, m, d, q_des, qd_filt, cfg: EnvConfig):
+    """One control step of the baselines: n_substeps of PD + bias at 1 kHz in NumPy, plain MuJoCo.
+
+    Returns the updated filtered joint velocity.
+    """
+    arm = cfg.arm
+    kp, kd, tlim = np.asarray(arm.kp_Nmprad), np.asarray(arm.kd_Nmsprad), np.asarray(arm.torque_limit_Nm)
+    k = arm.velocity_filter_new
+    for _ in range(cfg.n_substeps):
+        tau = kp * (q_des - d.qpos[:3]) - kd * qd_filt + d.qfrc_bias[:3]
+        d.ctrl[:] = np.clip(tau, -tlim, tlim)
+        mujoco.mj_step(m, d)
+        qd_filt = k * d.qvel[:3] + (1.0 - k) * qd_filt
+    return qd_filt
+
+
 def bench_python_loop(lanes: int, n_steps: int, cfg: EnvConfig, time_cap_s: float = 20.0):
     """Plain MuJoCo + NumPy controller, one lane after another; time-capped and extrapolated."""
     import mujoco
@@ -115,7 +131,6 @@ def bench_python_loop(lanes: int, n_steps: int, cfg: EnvConfig, time_cap_s: floa
 
     m = make_model(cfg)
     arm = cfg.arm
-    kp, kd = np.asarray(arm.kp_Nmprad), np.asarray(arm.kd_Nmsprad)
     env = AirHockeyEnv(cfg)
     done_steps, t0 = 0, time.perf_counter()
     rng = np.random.default_rng(0)
@@ -126,11 +141,7 @@ def bench_python_loop(lanes: int, n_steps: int, cfg: EnvConfig, time_cap_s: floa
         for _ in range(n_steps):
             target = np.array(cfg.primitives.forward_xy_m if rng.random() < 0.5 else cfg.primitives.home_xy_m)
             q_des = _ik_np(target, arm)  # quintic sampling and feed-forward omitted: a lower bound on cost
-            for _ in range(cfg.n_substeps):
-                tau = kp * (q_des - d.qpos[:3]) + kd * (0 - qdf) + d.qfrc_bias[:3]
-                d.ctrl[:] = np.clip(tau, -np.asarray(arm.torque_limit_Nm), arm.torque_limit_Nm)
-                mujoco.mj_step(m, d)
-                qdf = 0.274 * d.qvel[:3] + 0.726 * qdf
+            qdf = _numpy_control_step(mujoco, m, d, q_des, qdf, cfg)
             done_steps += 1
             if time.perf_counter() - t0 > time_cap_s:
                 return done_steps / (time.perf_counter() - t0), True
@@ -159,7 +170,6 @@ def _numpy_agent_worker(args):
     hi = np.array([2.484, 0.519, 1.5, 1.5, 2.484, 0.519])
     centres = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, 10)[None]
     sigma = (hi - lo) / 9
-    kp, kd, tlim = np.asarray(arm.kp_Nmprad), np.asarray(arm.kd_Nmsprad), np.asarray(arm.torque_limit_Nm)
     q_home = _ik_np(np.array(cfg.primitives.home_xy_m), arm)
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < time_cap_s:
@@ -195,11 +205,7 @@ def _numpy_agent_worker(args):
             a = int(rng.random() < pi[1])
             trace = ocfg.gamma * trace + s_f[:, None] * (pi - np.eye(2)[a])[None]
             q_des = _ik_np(np.array(cfg.primitives.forward_xy_m if a else cfg.primitives.home_xy_m), arm)
-            for _ in range(cfg.n_substeps):
-                tau = kp * (q_des - d.qpos[:3]) - kd * qdf + d.qfrc_bias[:3]
-                d.ctrl[:] = np.clip(tau, -tlim, tlim)
-                mujoco.mj_step(m, d)
-                qdf = 0.274 * d.qvel[:3] + 0.726 * qdf
+            qdf = _numpy_control_step(mujoco, m, d, q_des, qdf, cfg)
             grad += -0.1 * trace
             steps += 1
     return steps / (time.perf_counter() - t0)

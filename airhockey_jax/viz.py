@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from airhockey_jax.config import EnvConfig, table_bounds_robot
-from airhockey_jax.env import AirHockeyEnv, make_task, rollout
+from airhockey_jax.env import AirHockeyEnv, rollout
 
 
 def scripted_policy(lead_s: float):

@@ -1,13 +1,11 @@
 """The learning rule against brute force, the trainer's batching and resume, configs, NaN, learning."""
 
 import dataclasses
-import json
 import os
 import subprocess
 import sys
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 import yaml
@@ -15,7 +13,7 @@ import yaml
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig, ReservoirConfig, TableConfig
 from airhockey_jax.experiment import ConditionConfig, RunConfig, build_run_config, conditions_pytree, to_dict
 from airhockey_jax.sweep import PhysicsError, Runner, execute
-from airhockey_jax.train import TrainConfig, make_train
+from airhockey_jax.train import make_train
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LATERAL = ConditionConfig(name="lateral", x_m=1.0, y_m=0.3, speed_min_mps=1.0, speed_max_mps=1.5)
