@@ -8,6 +8,9 @@ env   : environment control steps per second (each 20 physics substeps with prim
 agent : full-agent control steps per second (encoder, 20 ms reservoir, readout, e-prop,
         20 physics substeps) of the trainer at several lane counts, its compile time, and the
         extrapolated wall time of the whole paper (8 conditions x 10 seeds x 2000 episodes).
+        `--set env.table.solver_iterations=1` (repeatable) overrides any env/agent config key.
+levers: the speed levers of `experiments/benchmarks/levers.md`, each an `agent` run in its own
+        process (so XLA flags can differ) at one lane count, as ratios to the first variant.
 Prints a table last; `--json PATH` also writes the figures.
 """
 
@@ -24,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax.config import AgentConfig, EnvConfig, ReservoirConfig
+from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReservoirConfig
 from airhockey_jax.env import AirHockeyEnv, make_task
 
 
@@ -221,15 +224,43 @@ def bench_numpy_agent(n_neurons: int, time_cap_s: float = 20.0, processes: int |
     return float(sum(rates)), n
 
 
-def bench_agent(lanes: int, n_updates: int, n_neurons: int):
+def apply_overrides(env: EnvConfig, agent: AgentConfig, overrides) -> tuple:
+    """`["env.table.solver_iterations=1", ...]` -> (EnvConfig, AgentConfig), validated like the sweep's."""
+    from airhockey_jax.experiment import from_dict, to_dict
+
+    tree = {"env": to_dict(env), "agent": to_dict(agent)}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        *path, leaf = key.strip().split(".")
+        node = tree
+        if not sep or not path or path[0] not in tree:
+            raise ConfigError(f"--set wants env.<key>=<value> or agent.<key>=<value>, got {item!r}")
+        for p in path:
+            if not isinstance(node.get(p), dict):
+                raise ConfigError(f"unknown config key {key!r}")
+            node = node[p]
+        if leaf not in node:
+            raise ConfigError(f"unknown config key {key!r}")
+        try:
+            node[leaf] = json.loads(value)  # numbers, true/false/null, [lists]
+        except json.JSONDecodeError:
+            node[leaf] = value  # a bare string
+    env, agent = from_dict(EnvConfig, tree["env"], "env."), from_dict(AgentConfig, tree["agent"], "agent.")
+    env.validate()
+    agent.validate()
+    return env, agent
+
+
+def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     """Trainer throughput: lanes = seeds x trials_per_update of one condition."""
     from airhockey_jax.experiment import ConditionConfig, RunConfig, conditions_pytree
     from airhockey_jax.train import make_train
 
     trials = 2
+    env, agent = apply_overrides(EnvConfig(), AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)), overrides)
     run = RunConfig(n_seeds=max(lanes // trials, 1), n_episodes=2, chunk_episodes=2,
                     conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),),
-                    agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)))
+                    env=env, agent=agent)
     fns = make_train(run.train_config())
     cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
     keys = jax.random.split(jax.random.key(0), run.n_seeds)
@@ -248,16 +279,67 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int):
     return steps / dt, compile_s, dt / n_updates
 
 
+# (name, config overrides, extra XLA flags): each lever on top of the previous ones unless noted.
+CB_ALL = "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
+LEVERS = (
+    ("baseline (solver 2 iterations)", ["env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1"], ""),
+    ("solver 1 iteration", ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=1"], ""),
+    ("+ reservoir unrolled x20", ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"], ""),
+    ("+ substeps unrolled x2", ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20", "env.substep_unroll=2"], ""),
+    ("+ command buffers incl. WHILE/CONDITIONAL (no unroll x2)",
+     ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"], CB_ALL),
+    ("command buffers off (no unroll x2)", ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"],
+     "--xla_gpu_enable_command_buffer="),
+)
+
+
+def bench_levers(lanes: int, n_updates: int, n_neurons: int, only=None):
+    """Run each lever variant as `bench agent` in a fresh process; returns rows."""
+    import sys
+    import tempfile
+
+    rows = []
+    for i, (name, overrides, flags) in enumerate(LEVERS):
+        if only and i not in only:
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            out = os.path.join(tmp, "r.json")
+            cmd = [sys.executable, "-m", "airhockey_jax.bench", "agent", "--no-baselines", "--lanes", str(lanes),
+                   "--updates", str(n_updates), "--neurons", str(n_neurons), "--json", out]
+            for o in overrides:
+                cmd += ["--set", o]
+            env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + flags).strip())
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+            row = {"variant": name, "xla_flags": flags, "overrides": overrides, "process_s": time.perf_counter() - t0}
+            if proc.returncode == 0:
+                r = json.load(open(out))["rows"][0]
+                row.update(s_per_update=r["s_per_update"], compile_s=r["compile_s"], agent_steps_per_s=r["agent_steps_per_s"])
+            else:
+                row["error"] = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"rc {proc.returncode}"
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["env", "agent"])
+    ap.add_argument("mode", choices=["env", "agent", "levers"])
     ap.add_argument("--lanes", type=int, nargs="+", default=None)
     ap.add_argument("--steps", type=int, default=50, help="control steps per lane (env mode)")
     ap.add_argument("--updates", type=int, default=3, help="updates timed (agent mode)")
     ap.add_argument("--neurons", type=int, default=1020)
     ap.add_argument("--baselines", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env/agent config override")
+    ap.add_argument("--only", type=int, nargs="+", default=None, help="levers mode: variant indices to run")
     args = ap.parse_args(argv)
+    try:
+        apply_overrides(EnvConfig(), AgentConfig(), args.set)
+    except ConfigError as e:
+        ap.error(str(e))
+    if args.mode == "levers":
+        return _main_levers(args)
     gpu = jax.devices()[0].platform == "gpu"
     lanes = args.lanes or ([1, 160, 1024, 8192] if gpu else ([1, 16, 256] if args.mode == "env" else [2, 16, 160]))
     if any(n < 1 for n in lanes):
@@ -272,11 +354,10 @@ def main(argv=None):
                 row["mujoco_rollout_steps_per_s"] = bench_mujoco_rollout(n, args.steps, cfg)
                 row["python_loop_steps_per_s"], row["python_loop_capped"] = bench_python_loop(n, args.steps, cfg)
         else:
-            row["agent_steps_per_s"], row["compile_s"], row["s_per_update"] = bench_agent(n, args.updates, args.neurons)
+            row["agent_steps_per_s"], row["compile_s"], row["s_per_update"] = bench_agent(n, args.updates, args.neurons, args.set)
         rows.append(row)
         print(json.dumps(row), flush=True)
-    meta = {"mode": args.mode, "device": _device(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
-            "jax": jax.__version__, "python": platform.python_version(), "steps_per_lane": args.steps}
+    meta = _meta(args)
     if args.mode == "agent" and args.baselines:
         # Lanes are independent and the baseline is CPU-bound, so its throughput does not
         # depend on the lane count once every core is busy: one measurement serves every row.
@@ -302,6 +383,32 @@ def main(argv=None):
                   f"MJX / python loop = {r['mjx_steps_per_s'] / r['python_loop_steps_per_s']:.3g}")
     if "paper_estimate_s" in meta:
         print(f"whole paper (160 lanes x 1000 updates) estimated: {meta['paper_estimate_s']:.0f} s including compile")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+
+
+def _meta(args) -> dict:
+    return {"mode": args.mode, "device": _device(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
+            "jax": jax.__version__, "python": platform.python_version(), "steps_per_lane": args.steps,
+            "overrides": args.set, "xla_flags": os.environ.get("XLA_FLAGS", "")}
+
+
+def _main_levers(args):
+    lanes = (args.lanes or [160])[0]
+    rows = bench_levers(lanes, args.updates, args.neurons, args.only)
+    meta = _meta(args)
+    base = next((r for r in rows if "s_per_update" in r), None)
+    print(f"\n# speed levers at {lanes} lanes, {args.neurons} neurons, on {meta['device']}, commit {meta['commit']}, "
+          f"{meta['date']}, jax {meta['jax']}")
+    print("| variant | s per update | speed-up vs first | compile s | whole paper est. s |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        if "s_per_update" not in r:
+            print(f"| {r['variant']} | failed: {r['error']} | | | |")
+            continue
+        print(f"| {r['variant']} | {r['s_per_update']:.4g} | {base['s_per_update'] / r['s_per_update']:.3g} | "
+              f"{r['compile_s']:.3g} | {r['s_per_update'] * 1000 + r['compile_s']:.0f} |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"meta": meta, "rows": rows}, f, indent=1)

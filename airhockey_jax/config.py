@@ -134,6 +134,7 @@ class EnvConfig:
     reward: RewardConfig = RewardConfig()
     n_substeps: int = 20  # 1 kHz physics per 50 Hz control step
     time_limit_s: float = 2.0
+    substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
 
     @property
     def control_dt_s(self) -> float:
@@ -148,6 +149,7 @@ class EnvConfig:
         self.arm.validate()
         self.primitives.validate()
         _check(self.n_substeps >= 1, "n_substeps must be >= 1")
+        _check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
         _check(self.time_limit_s > 0, f"time_limit_s must be positive, got {self.time_limit_s}")
         _check(self.max_steps >= 1, "time_limit_s is shorter than one control step")
 
@@ -208,6 +210,7 @@ class ReservoirConfig:
     ahp_jump_pA: float = 40.0  # adaptation current added per output spike
     mismatch_cv: float = 0.2  # multiplicative Gaussian device mismatch, per neuron and parameter
     noise_pA: float = 0.0  # std of white current noise per 1 ms step (0 = deterministic)
+    scan_unroll: int = 1  # time steps per loop iteration on the accelerator (speed only, same result)
 
     def validate(self) -> None:
         _check(self.n_neurons >= 1, f"reservoir.n_neurons must be >= 1, got {self.n_neurons}")
@@ -218,6 +221,7 @@ class ReservoirConfig:
         _check(self.refractory_ms >= 0 and self.mismatch_cv >= 0 and self.noise_pA >= 0,
                "reservoir.refractory_ms, mismatch_cv and noise_pA must be >= 0")
         _check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
+        _check(self.scan_unroll >= 1, "reservoir.scan_unroll must be >= 1")
 
 
 @dataclasses.dataclass(frozen=True)

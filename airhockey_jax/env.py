@@ -161,7 +161,8 @@ class AirHockeyEnv:
         changed = action != state.action
         plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)
         (data, plan, qd_filt), _ = jax.lax.scan(
-            self._substep, (state.data, plan, state.qd_filt), None, length=self.cfg.n_substeps
+            self._substep, (state.data, plan, state.qd_filt), None, length=self.cfg.n_substeps,
+            unroll=self.cfg.substep_unroll,
         )
         state = EnvState(data=data, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
         obs = self.observation(state)

@@ -73,10 +73,13 @@ def init_state(cfg: ReservoirConfig) -> NeuronState:
     return NeuronState(i_mem_pA=z + cfg.reset_pA, i_syn_pA=z, i_ahp_pA=z, refractory_left_ms=z)
 
 
-def neuron_step(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, noise_pA=0.0):
-    """One dt step of the equations in the module docstring. Returns (state, spikes (N,))."""
+def neuron_step(state: NeuronState, input_pA, params: ReservoirParams, cfg: ReservoirConfig, noise_pA=0.0):
+    """One dt step of the equations in the module docstring. Returns (state, spikes (N,)).
+
+    `input_pA` (N,) is the DPI jump of this step, tau_syn sum_j w_ij S_j = `params.w_in_pA @ S`.
+    """
     dt = cfg.dt_ms
-    i_syn = state.i_syn_pA * jnp.exp(-dt / params.tau_syn_ms) + params.w_in_pA @ in_spikes
+    i_syn = state.i_syn_pA * jnp.exp(-dt / params.tau_syn_ms) + input_pA
     drive = params.gain_ratio * jax.nn.relu(i_syn + cfg.dc_pA - state.i_ahp_pA)
     i_mem = state.i_mem_pA
     feedback = cfg.feedback_gain * i_mem * jax.nn.sigmoid((i_mem - cfg.feedback_threshold_pA) / cfg.feedback_norm_pA)
@@ -93,17 +96,23 @@ def neuron_step(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Res
 
 
 def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None):
-    """Integrate one control window: in_spikes (T, n_inputs) -> (state, spike counts (N,))."""
+    """Integrate one control window: in_spikes (T, n_inputs) -> (state, spike counts (N,)).
+
+    The input synapses are linear, so the window's input currents are one (T, n_inputs) x
+    (n_inputs, N) product before the time loop; the loop (unrolled `cfg.scan_unroll` steps at a
+    time) then holds only the element-wise neuron dynamics.
+    """
     n_steps = in_spikes.shape[0]
+    input_pA = in_spikes @ params.w_in_pA.T
     if cfg.noise_pA > 0.0:
         noise = cfg.noise_pA * jax.random.normal(key, (n_steps, cfg.n_neurons))
     else:
         noise = jnp.zeros((n_steps, 1))
 
     def body(s, xs):
-        spk_in, nz = xs
-        s, spk = neuron_step(s, spk_in, params, cfg, nz)
+        i_in, nz = xs
+        s, spk = neuron_step(s, i_in, params, cfg, nz)
         return s, spk
 
-    state, spikes = jax.lax.scan(body, state, (in_spikes, noise))
+    state, spikes = jax.lax.scan(body, state, (input_pA, noise), unroll=cfg.scan_unroll)
     return state, spikes.sum(0)

@@ -84,6 +84,7 @@ env:
     step_penalty: -0.1
   n_substeps: 20
   time_limit_s: 2.0
+  substep_unroll: 1
 agent:
   encoder:
     n_per_variable: 10
@@ -112,6 +113,7 @@ agent:
     ahp_jump_pA: 40.0
     mismatch_cv: 0.2
     noise_pA: 0.0
+    scan_unroll: 1
   readout:
     n_actions: 2
     filter_frames: 2.0
