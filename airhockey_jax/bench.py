@@ -224,17 +224,18 @@ def bench_numpy_agent(n_neurons: int, time_cap_s: float = 20.0, processes: int |
     return float(sum(rates)), n
 
 
-def apply_overrides(env: EnvConfig, agent: AgentConfig, overrides) -> tuple:
-    """`["env.table.solver_iterations=1", ...]` -> (EnvConfig, AgentConfig), validated like the sweep's."""
+def apply_overrides(env: EnvConfig, agent: AgentConfig, overrides, auto_reset: bool = True) -> tuple:
+    """`["env.table.solver_iterations=1", "auto_reset=false", ...]` -> (EnvConfig, AgentConfig,
+    auto_reset), validated like the sweep's config."""
     from airhockey_jax.experiment import from_dict, to_dict
 
-    tree = {"env": to_dict(env), "agent": to_dict(agent)}
+    tree = {"env": to_dict(env), "agent": to_dict(agent), "auto_reset": auto_reset}
     for item in overrides:
         key, sep, value = item.partition("=")
         *path, leaf = key.strip().split(".")
         node = tree
-        if not sep or not path or path[0] not in tree:
-            raise ConfigError(f"--set wants env.<key>=<value> or agent.<key>=<value>, got {item!r}")
+        if not sep or (path[:1] not in (["env"], ["agent"]) and key.strip() != "auto_reset"):
+            raise ConfigError(f"--set wants env.<key>=<value>, agent.<key>=<value> or auto_reset=<bool>, got {item!r}")
         for p in path:
             if not isinstance(node.get(p), dict):
                 raise ConfigError(f"unknown config key {key!r}")
@@ -246,9 +247,11 @@ def apply_overrides(env: EnvConfig, agent: AgentConfig, overrides) -> tuple:
         except json.JSONDecodeError:
             node[leaf] = value  # a bare string
     env, agent = from_dict(EnvConfig, tree["env"], "env."), from_dict(AgentConfig, tree["agent"], "agent.")
+    if not isinstance(tree["auto_reset"], bool):
+        raise ConfigError(f"auto_reset must be true or false, got {tree['auto_reset']!r}")
     env.validate()
     agent.validate()
-    return env, agent
+    return env, agent, tree["auto_reset"]
 
 
 def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
@@ -257,8 +260,9 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     from airhockey_jax.train import make_train
 
     trials = 2
-    env, agent = apply_overrides(EnvConfig(), AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)), overrides)
-    run = RunConfig(n_seeds=max(lanes // trials, 1), n_episodes=2, chunk_episodes=2,
+    env, agent, auto_reset = apply_overrides(EnvConfig(), AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)),
+                                             overrides)
+    run = RunConfig(n_seeds=max(lanes // trials, 1), n_episodes=2, chunk_episodes=2, auto_reset=auto_reset,
                     conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),),
                     env=env, agent=agent)
     fns = make_train(run.train_config())
@@ -275,21 +279,22 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     state, m = f(state)
     jax.block_until_ready(m)
     dt = time.perf_counter() - t0
-    steps = run.n_seeds * trials * n_updates * run.env.max_steps
+    steps = int(np.asarray(m["length"]).sum())  # control steps of the episodes (not padding)
     return steps / dt, compile_s, dt / n_updates
 
 
 # (name, config overrides, extra XLA flags): each lever on top of the previous ones unless noted.
 CB_ALL = "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
+_L0 = ["auto_reset=false", "env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1"]
+_L3 = ["auto_reset=true", "env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"]
 LEVERS = (
-    ("baseline (solver 2 iterations)", ["env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1"], ""),
-    ("solver 1 iteration", ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=1"], ""),
-    ("+ reservoir unrolled x20", ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"], ""),
-    ("+ substeps unrolled x2", ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20", "env.substep_unroll=2"], ""),
-    ("+ command buffers incl. WHILE/CONDITIONAL (no unroll x2)",
-     ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"], CB_ALL),
-    ("command buffers off (no unroll x2)", ["env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"],
-     "--xla_gpu_enable_command_buffer="),
+    ("session-1 program (fixed schedule, solver 2 iterations)", _L0, ""),
+    ("+ auto-reset", ["auto_reset=true"] + _L0[1:], ""),
+    ("+ solver 1 iteration", _L3[:2] + ["agent.reservoir.scan_unroll=1"], ""),
+    ("+ reservoir unrolled x20", _L3, ""),
+    ("+ substeps unrolled x2", _L3 + ["env.substep_unroll=2"], ""),
+    ("+ command buffers incl. WHILE/CONDITIONAL (no substep unroll)", _L3, CB_ALL),
+    ("command buffers off (no substep unroll)", _L3, "--xla_gpu_enable_command_buffer="),
 )
 
 
@@ -335,7 +340,7 @@ def main(argv=None):
     ap.add_argument("--only", type=int, nargs="+", default=None, help="levers mode: variant indices to run")
     args = ap.parse_args(argv)
     try:
-        apply_overrides(EnvConfig(), AgentConfig(), args.set)
+        apply_overrides(EnvConfig(), AgentConfig(), args.set)  # bad keys fail here, before any compile
     except ConfigError as e:
         ap.error(str(e))
     if args.mode == "levers":

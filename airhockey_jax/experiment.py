@@ -57,6 +57,7 @@ class RunConfig:
     n_episodes: int = 100
     chunk_episodes: int = 50  # checkpoint and progress granularity; does not change results
     eval_episodes: int = 4  # per condition and seed, before and after training
+    auto_reset: bool = True  # a seed starts its next update as soon as its trials end (same results, faster)
     conditions: Tuple[ConditionConfig, ...] = (ConditionConfig(),)
     n_devices: int = 0  # devices to shard the lanes over; 0 = all visible (results do not depend on it)
     distributed: DistributedConfig = DistributedConfig()
@@ -64,7 +65,7 @@ class RunConfig:
     agent: AgentConfig = AgentConfig()
 
     def train_config(self) -> TrainConfig:
-        return TrainConfig(env=self.env, agent=self.agent, n_episodes=self.n_episodes)
+        return TrainConfig(env=self.env, agent=self.agent, n_episodes=self.n_episodes, auto_reset=self.auto_reset)
 
     def validate(self) -> None:
         self.train_config().validate()

@@ -6,10 +6,18 @@
 
 One *update* runs `trials_per_update` episodes side by side with the same readout weights
 (paper: update every two trials), sums their e-prop gradients and applies them through optax.
-Each episode is a `lax.scan` over control steps: encoder -> 20 ms reservoir -> readout ->
-sampled action -> 20 physics substeps; steps after the episode ended are frozen and masked.
-`init` and `run` expose the same loop in chunks for checkpointing: running n chunks of k
-updates gives exactly the result of one run of n k updates.
+Each control step is encoder -> 20 ms reservoir -> readout -> sampled action -> 20 physics
+substeps (`step` below). Two schedules run the same steps with the same keys:
+
+* fixed (`auto_reset=False`): each update is a `lax.scan` over the time limit; steps after an
+  episode ended are frozen and masked, so every update costs `max_steps` control steps.
+* auto-reset (default): one `lax.while_loop` over control steps per chunk; when both trials of
+  an update have ended, that seed applies its update and starts its next pair at once, so a
+  seed waits only for the longer of its own two trials, never for the time limit or for other
+  lanes. It gives the fixed schedule's results (same keys per episode and step).
+
+`init` and `run` expose the loop in chunks for checkpointing: running n chunks of k updates
+gives exactly the result of one run of n k updates.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ class TrainConfig:
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()
     n_episodes: int = 100
+    auto_reset: bool = True  # start a seed's next update as soon as its trials end (speed only)
 
     def validate(self) -> None:
         self.env.validate()
@@ -89,34 +98,40 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                           reservoir=res.init_params(k_res, rcfg, n_inputs), key=k_run,
                           updates_done=jnp.zeros((), jnp.int32))
 
-    def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key):
-        """One trial with fixed weights: (summary, e-prop gradient G, per-step trajectory)."""
+    def trial_start(key, condition: Condition, weights):
+        """Reset of one trial: its carry and its step key (as `episode` splits the trial key)."""
         k_reset, k_steps = jax.random.split(key)
         obs, env_state = env.reset(k_reset, condition.task)
         zeros_w = jnp.zeros_like(weights)
-        carry0 = dict(env=env_state, obs=obs, neurons=res.init_state(rcfg), s=jnp.zeros(rcfg.n_neurons),
-                      trace=zeros_w, grad=zeros_w, ended=jnp.zeros((), bool))
+        carry = dict(env=env_state, obs=obs, neurons=res.init_state(rcfg), s=jnp.zeros(rcfg.n_neurons),
+                     trace=zeros_w, grad=zeros_w, ended=jnp.zeros((), bool))
+        return carry, k_steps
 
-        def body(c, t):
-            k_act, k_noise = jax.random.split(jax.random.fold_in(k_steps, t))
-            spikes = enc.encode(c["obs"], condition.encoder, ecfg, n_window, rcfg.dt_ms * 1e-3)
-            neurons, counts = res.run_window(c["neurons"], spikes, reservoir, rcfg, k_noise)
-            s = ro.filter_counts(c["s"], counts, ocfg)
-            pi = ro.policy(weights, s)
-            action = jax.random.categorical(k_act, jnp.log(pi + 1e-30))
-            obs2, env2, reward, done, info = env.step(c["env"], action, condition.task)
-            live = ~c["ended"]
-            trace = jnp.where(live, ocfg.gamma * c["trace"] + ro.eligibility(pi, action, s), c["trace"])
-            reward = jnp.where(live, reward, 0.0)
-            keep = lambda new, old: jnp.where(live, new, old)
-            new = dict(env=jax.tree.map(keep, env2, c["env"]), obs=keep(obs2, c["obs"]),
-                       neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace,
-                       ended=c["ended"] | done)
-            out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
-                       action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
-                       obs=obs2)
-            return new, out
+    def step(c, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition):
+        """Control step t of a trial: (carry, per-step outputs); frozen once the trial ended."""
+        k_act, k_noise = jax.random.split(jax.random.fold_in(k_steps, t))
+        spikes = enc.encode(c["obs"], condition.encoder, ecfg, n_window, rcfg.dt_ms * 1e-3)
+        neurons, counts = res.run_window(c["neurons"], spikes, reservoir, rcfg, k_noise)
+        s = ro.filter_counts(c["s"], counts, ocfg)
+        pi = ro.policy(weights, s)
+        action = jax.random.categorical(k_act, jnp.log(pi + 1e-30))
+        obs2, env2, reward, done, info = env.step(c["env"], action, condition.task)
+        live = ~c["ended"]
+        trace = jnp.where(live, ocfg.gamma * c["trace"] + ro.eligibility(pi, action, s), c["trace"])
+        reward = jnp.where(live, reward, 0.0)
+        keep = lambda new, old: jnp.where(live, new, old)
+        new = dict(env=jax.tree.map(keep, env2, c["env"]), obs=keep(obs2, c["obs"]),
+                   neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace,
+                   ended=c["ended"] | done)
+        out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
+                   action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
+                   obs=obs2)
+        return new, out
 
+    def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key):
+        """One trial with fixed weights: (summary, e-prop gradient G, per-step trajectory)."""
+        carry0, k_steps = trial_start(key, condition, weights)
+        body = lambda c, t: step(c, t, k_steps, weights, reservoir, condition)
         last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
         nonfinite = ~traj["finite"]
         summary = dict(
@@ -127,18 +142,64 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         )
         return summary, last["grad"], traj
 
-    def update(state: TrainState, condition: Condition):
+    def trial_keys(state: TrainState):
         key, k_ep = jax.random.split(state.key)
-        keys = jax.random.split(k_ep, ocfg.trials_per_update)
-        summary, grads, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
+        return key, jax.random.split(k_ep, ocfg.trials_per_update)
+
+    def apply_grads(state: TrainState, grads, key) -> TrainState:
         updates, opt_state = optimizer.update(grads.sum(0), state.opt_state, state.weights)
-        weights = optax.apply_updates(state.weights, updates)
-        return state.replace(weights=weights, opt_state=opt_state, key=key,
-                             updates_done=state.updates_done + 1), summary
+        return state.replace(weights=optax.apply_updates(state.weights, updates), opt_state=opt_state, key=key,
+                             updates_done=state.updates_done + 1)
+
+    def update(state: TrainState, condition: Condition):
+        key, keys = trial_keys(state)
+        summary, grads, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
+        return apply_grads(state, grads, key), summary
+
+    def run_fixed(state: TrainState, condition: Condition, n_updates: int):
+        return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
+
+    def run_auto_reset(state: TrainState, condition: Condition, n_updates: int):
+        k = ocfg.trials_per_update
+        start = jax.vmap(trial_start, (0, None, None))
+
+        def new_pair(st):
+            key, keys = trial_keys(st)
+            trials, k_steps = start(keys, condition, st.weights)
+            tally = dict(success=jnp.zeros(k, bool), ret=jnp.zeros(k), length=jnp.zeros(k, jnp.int32),
+                         nan_step=jnp.full(k, -1, jnp.int32))
+            return dict(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32), tally=tally)
+
+        zeros = lambda dt: jnp.zeros((n_updates, k), dt)
+        metrics0 = dict(success=zeros(bool), ret=zeros(jnp.float32), length=zeros(jnp.int32), nan_step=zeros(jnp.int32))
+
+        def body(carry):
+            st, pair, metrics, i = carry
+            trials, out = jax.vmap(step, (0, 0, 0, None, None, None))(
+                pair["trials"], pair["t"], pair["k_steps"], st.weights, st.reservoir, condition)
+            tl = pair["tally"]
+            bad = ~out["finite"] & (tl["nan_step"] < 0)
+            tally = dict(success=tl["success"] | out["success"], ret=tl["ret"] + out["reward"],
+                         length=tl["length"] + out["valid"].astype(jnp.int32),
+                         nan_step=jnp.where(bad, pair["t"], tl["nan_step"]))
+            pair = dict(pair, trials=trials, t=pair["t"] + 1, tally=tally)
+            both = trials["ended"].all()
+            # the update and the next pair are computed every step and kept only where both ended
+            st2 = apply_grads(st, trials["grad"], pair["key"])
+            metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, tally)
+            sel = lambda a, b: jax.tree.map(lambda x, y: jnp.where(both, x, y), a, b)
+            st = sel(st2, st)
+            return st, sel(new_pair(st2), pair), sel(metrics2, metrics), i + both.astype(jnp.int32)
+
+        carry = (state, new_pair(state), metrics0, jnp.zeros((), jnp.int32))
+        state, _, metrics, _ = jax.lax.while_loop(lambda c: c[3] < n_updates, body, carry)
+        return state, metrics
 
     def run(state: TrainState, condition: Condition, n_updates: int):
         """n_updates updates; metrics arrays are (n_updates, trials_per_update)."""
-        return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
+        if cfg.auto_reset:
+            return run_auto_reset(state, condition, n_updates)
+        return run_fixed(state, condition, n_updates)
 
     def train(key, condition: Condition):
         return run(init(key, condition), condition, cfg.n_updates)

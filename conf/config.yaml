@@ -17,6 +17,7 @@ n_seeds: 2
 n_episodes: 100
 chunk_episodes: 50
 eval_episodes: 4
+auto_reset: true   # a seed starts its next update as soon as its trials end (same results, faster)
 conditions:
 - name: stationary
   x_m: 1.0

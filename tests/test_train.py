@@ -78,6 +78,27 @@ def test_update_is_sgd_on_the_two_trials(tiny):
     np.testing.assert_allclose(np.asarray(s1.weights), np.asarray(s0.weights) - lr * g, rtol=1e-5, atol=1e-7)
 
 
+def test_auto_reset_gives_the_fixed_schedule_results():
+    """Streaming updates (a seed's next pair starts when its trials end) vs one scan per update."""
+    # pucks launched past the success line at random speeds: trials end at different steps
+    away = ConditionConfig(name="away", x_m=1.0, y_m=0.0, speed_min_mps=0.8, speed_max_mps=2.0, heading_deg=0.0)
+    run = tiny_run(conditions=(away,))
+    fns, fixed = make_train(run.train_config()), make_train(dataclasses.replace(run.train_config(), auto_reset=False))
+    assert run.train_config().auto_reset
+    cond = _cond(conditions_pytree(run), 0)
+    s0 = jax.vmap(fns.init, (0, None))(jax.random.split(jax.random.key(3), 2), cond)
+    go = lambda f: jax.jit(jax.vmap(lambda s: f.run(s, cond, 3)))(s0)
+    (sa, ma), (sb, mb) = go(fns), go(fixed)
+    lengths = np.asarray(mb["length"])
+    assert lengths.min() < run.env.max_steps, "some trial must end before the time limit"
+    assert (lengths[..., 0] != lengths[..., 1]).any(), "trials of a pair must differ in length"
+    for k in ("success", "length", "nan_step"):
+        np.testing.assert_array_equal(np.asarray(ma[k]), np.asarray(mb[k]), err_msg=k)
+    np.testing.assert_allclose(np.asarray(ma["ret"]), np.asarray(mb["ret"]), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(sa.weights), np.asarray(sb.weights), rtol=1e-5, atol=1e-7)
+    np.testing.assert_array_equal(np.asarray(sa.updates_done), [3, 3])
+
+
 def test_vmapped_trainer_equals_separate_runs(tiny):
     run, fns, conds = tiny
     cond = _cond(conds, 1)
