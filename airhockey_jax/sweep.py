@@ -139,7 +139,7 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
                               "choose another output directory (hydra.run.dir=...) or delete it")
         target = {"state": _to_saveable(state), "metrics": metrics}
         restored = manager.restore(latest, args=ocp.args.StandardRestore(target))
-        state = _from_saveable(restored["state"])
+        state = _from_saveable(restored["state"], state)
         metrics = {k: np.asarray(v) for k, v in restored["metrics"].items()}
         start_chunk = latest
         log(f"resumed from checkpoint after {start_chunk * run.chunk_episodes} episodes")
@@ -180,12 +180,17 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
     return summary
 
 
-def _to_saveable(state):
-    return state.replace(key=jax.random.key_data(state.key))
+def _to_saveable(state) -> dict:
+    """What a checkpoint holds: the learned part of the state. The reservoirs (input synapses
+    and mismatch, most of the bytes) are a pure function of the seed and are redrawn by `init`."""
+    return {"weights": state.weights, "opt_state": state.opt_state, "key": jax.random.key_data(state.key),
+            "updates_done": state.updates_done}
 
 
-def _from_saveable(state):
-    return state.replace(key=jax.random.wrap_key_data(jnp.asarray(state.key)))
+def _from_saveable(saved: dict, fresh):
+    """`fresh`: the state `init` gives for the same run (it supplies the reservoirs)."""
+    return fresh.replace(weights=saved["weights"], opt_state=saved["opt_state"], updates_done=saved["updates_done"],
+                         key=jax.random.wrap_key_data(jnp.asarray(saved["key"])))
 
 
 @hydra.main(version_base=None, config_path="../conf", config_name="config")
