@@ -12,6 +12,19 @@ import numpy as np
 SMOOTH_EPISODES = 30  # paper: 30-episode moving average
 FINAL_EPISODES = 100  # final success rate over the last 100 episodes
 
+# The paper's figures (FACTS section 4), by the condition names of conf/experiment/paper.yaml:
+# (success level, episodes by which the paper reports it or None for an asymptote, wording).
+PAPER = {
+    "stationary": (1.00, 200, "100 % within 200 trials"),
+    "lateral_constant": (1.00, 1000, "100 % after 1000 episodes"),
+    "speed_1.0-1.5": (0.96, 1500, "above 96 % after 1500 episodes"),
+    "speed_1.0-1.5_window_0.10": (0.98, 1300, "above 98 % after 1300 episodes"),
+    "speed_0.7-0.9": (0.97, 150, "above 97 % within about 150 episodes"),
+    "speed_0.7-1.2": (0.97, 700, "about 700 episodes to reach about 97 %"),
+    "speed_0.7-1.5": (0.93, None, "asymptote about 93 %"),
+    "speed_0.5-2.0": (0.86, None, "about 86 %"),
+}
+
 
 def moving_average(x: np.ndarray, window: int = SMOOTH_EPISODES) -> np.ndarray:
     """Trailing moving average along the last axis (shorter window at the start)."""
@@ -22,9 +35,12 @@ def moving_average(x: np.ndarray, window: int = SMOOTH_EPISODES) -> np.ndarray:
     return out / n
 
 
-def episodes_to_reach(curve: np.ndarray, threshold: float):
-    """First episode (1-based count) at which the smoothed curve reaches threshold, or None."""
+def episodes_to_reach(curve: np.ndarray, threshold: float, window: int = SMOOTH_EPISODES):
+    """First episode (1-based count) at which the smoothed curve reaches threshold, or None.
+
+    Only episodes with a full smoothing window count (a lucky first episode is not "reached")."""
     idx = np.flatnonzero(curve >= threshold)
+    idx = idx[idx >= min(window, len(curve)) - 1]
     return int(idx[0]) + 1 if idx.size else None
 
 
@@ -48,6 +64,47 @@ def summarize(names, success: np.ndarray) -> dict:
             "episodes_to_95pct_per_seed": per_seed[0.95],
         }
     return out
+
+
+def paper_comparison(conditions: dict, success: np.ndarray, names) -> list:
+    """One row per condition the paper reports: its figure next to ours.
+
+    Ours: final success (mean over seeds of the last FINAL_EPISODES) and the first episode at
+    which the seed-mean 30-episode moving average reaches the paper's level. Targets (issue 4):
+    final within 5 points, episodes within a factor of 2.
+    """
+    rows = []
+    for c, name in enumerate(names):
+        if name not in PAPER:
+            continue
+        level, episodes, wording = PAPER[name]
+        mean_curve = moving_average(success[c].astype(np.float64)).mean(0)
+        ours = conditions[name]["final_success_mean"]
+        reached = episodes_to_reach(mean_curve, level - 1e-9)
+        row = {"condition": name, "paper": wording, "paper_level": level, "paper_episodes": episodes,
+               "final_success": ours, "final_iqr": conditions[name]["final_success_iqr"],
+               "final_gap_points": round(100 * (ours - level), 1), "final_within_5_points": abs(ours - level) <= 0.05,
+               "episodes_to_paper_level": reached, "best_smoothed": float(mean_curve[min(SMOOTH_EPISODES, len(mean_curve)) - 1:].max())}
+        if episodes is not None:
+            row["episodes_within_factor_2"] = reached is not None and reached <= 2 * episodes
+        rows.append(row)
+    return rows
+
+
+def paper_table(rows: list) -> str:
+    """Markdown table of `paper_comparison` rows."""
+    out = ["| condition | paper | ours: final success (IQR over seeds) | gap (points) | ours: episodes to the paper's level | within targets |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        ep = r["episodes_to_paper_level"]
+        ep_txt = f"{ep}" if ep is not None else f"not reached (best {100 * r['best_smoothed']:.0f} %)"
+        ok = ["final yes" if r["final_within_5_points"] else "final no"]
+        if "episodes_within_factor_2" in r:
+            ok.append("episodes yes" if r["episodes_within_factor_2"] else "episodes no")
+        out.append(f"| {r['condition']} | {r['paper']} | {100 * r['final_success']:.1f} % "
+                   f"({100 * r['final_iqr'][0]:.0f}-{100 * r['final_iqr'][1]:.0f}) | {r['final_gap_points']:+.1f} | "
+                   f"{ep_txt} | {', '.join(ok)} |")
+    return "\n".join(out) + "\n"
 
 
 def episodes_csv(names, metrics) -> str:
@@ -149,8 +206,11 @@ def write_all(run, out_dir, metrics, before, after, wall_s, write=True) -> dict:
             for c, name in enumerate(names)
         },
     }
+    summary["paper_comparison"] = paper_comparison(summary["conditions"], metrics["success"], names)
     if not write:
         return summary
+    if summary["paper_comparison"]:
+        atomic_write(os.path.join(out_dir, "paper_comparison.md"), paper_table(summary["paper_comparison"]))
     atomic_write(os.path.join(out_dir, "episodes.csv"), episodes_csv(names, metrics))
     atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
     panels = [c.panel or run.name for c in run.conditions]
