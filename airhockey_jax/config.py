@@ -106,8 +106,8 @@ class PrimitiveConfig:
 
     home_xy_m: Tuple[float, float] = (0.70, 0.0)  # action 0, robot frame
     forward_xy_m: Tuple[float, float] = (1.50, 0.0)  # action 1, robot frame (beyond reach)
-    home_duration_s: float = 0.85
-    forward_duration_s: float = 0.85
+    home_duration_s: float = 0.7
+    forward_duration_s: float = 0.7
 
     def validate(self) -> None:
         _check(self.home_duration_s > 0 and self.forward_duration_s > 0,
@@ -210,7 +210,7 @@ class ReservoirConfig:
     ahp_jump_pA: float = 40.0  # adaptation current added per output spike
     mismatch_cv: float = 0.2  # multiplicative Gaussian device mismatch, per neuron and parameter
     noise_pA: float = 0.0  # std of white current noise per 1 ms step (0 = deterministic)
-    scan_unroll: int = 1  # time steps per loop iteration on the accelerator (speed only, same result)
+    scan_unroll: int = 20  # time steps per loop iteration on the accelerator (speed only, same result)
 
     def validate(self) -> None:
         _check(self.n_neurons >= 1, f"reservoir.n_neurons must be >= 1, got {self.n_neurons}")

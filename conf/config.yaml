@@ -74,8 +74,8 @@ env:
   primitives:
     home_xy_m: [0.7, 0.0]
     forward_xy_m: [1.5, 0.0]
-    home_duration_s: 0.85
-    forward_duration_s: 0.85
+    home_duration_s: 0.7
+    forward_duration_s: 0.7
   reward:
     success_x_m: 1.5
     success_vx_mps: 0.1
@@ -114,7 +114,7 @@ agent:
     ahp_jump_pA: 40.0
     mismatch_cv: 0.2
     noise_pA: 0.0
-    scan_unroll: 1
+    scan_unroll: 20
   readout:
     n_actions: 2
     filter_frames: 2.0
