@@ -288,7 +288,7 @@ CB_ALL = "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUD
 _L0 = ["auto_reset=false", "env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1"]
 _L3 = ["auto_reset=true", "env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"]
 LEVERS = (
-    ("session-1 program (fixed schedule, solver 2 iterations)", _L0, ""),
+    ("fixed schedule, solver 2 iterations, reservoir loop rolled (session 1)", _L0, ""),
     ("+ auto-reset", ["auto_reset=true"] + _L0[1:], ""),
     ("+ solver 1 iteration", _L3[:2] + ["agent.reservoir.scan_unroll=1"], ""),
     ("+ reservoir unrolled x20", _L3, ""),
