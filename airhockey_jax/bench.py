@@ -219,8 +219,18 @@ def bench_numpy_agent(n_neurons: int, time_cap_s: float = 20.0, processes: int |
     import multiprocessing as mp
 
     n = processes or os.cpu_count() or 1
-    with mp.get_context("spawn").Pool(n) as pool:
-        rates = pool.map(_numpy_agent_worker, [(n_neurons, time_cap_s, i) for i in range(n)])
+    # the workers draw their reservoir with JAX on the CPU: on a GPU machine the parent already
+    # holds the accelerator's memory, and the baseline must not use it anyway
+    saved = os.environ.get("JAX_PLATFORMS")
+    os.environ["JAX_PLATFORMS"] = "cpu"
+    try:
+        with mp.get_context("spawn").Pool(n) as pool:
+            rates = pool.map(_numpy_agent_worker, [(n_neurons, time_cap_s, i) for i in range(n)])
+    finally:
+        if saved is None:
+            os.environ.pop("JAX_PLATFORMS")
+        else:
+            os.environ["JAX_PLATFORMS"] = saved
     return float(sum(rates)), n
 
 

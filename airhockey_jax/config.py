@@ -47,7 +47,7 @@ class TableConfig:
     mallet_solref: Tuple[float, float] = (0.02, 0.3)
     mallet_solimp: Tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
     timestep_s: float = 0.001
-    solver_iterations: int = 2
+    solver_iterations: int = 1  # Newton; 1 skips MJX's solver while_loop (1.36x, experiments/benchmarks/levers.md)
     solver_ls_iterations: int = 4
 
     def validate(self) -> None:
@@ -98,10 +98,13 @@ class ArmConfig:
 class PrimitiveConfig:
     """Two motion primitives (paper Methods): task-space quintic splines to fixed targets.
 
-    The paper gives no durations. 0.85 s for the 0.55 m home->forward stroke (to the clipped
-    target at 1.25 m) is about the shortest that keeps the commanded joint speeds of the IK
-    below the reference limits (joint 2 binds, near full stretch), and the mallet still passes
-    x = 0.92 m (a puck at 1.0 m) at about 1.2 m/s, enough to send the puck past 1.5 m.
+    The paper gives no durations. 0.7 s per primitive is calibrated on tuning seeds
+    (`experiments/calibration/`): it is the longest for which "wait k steps, then forward"
+    can still hit pucks of 1.0-1.5 m/s on their first pass (0.85 s cannot hit 1.5 m/s at all),
+    and it learned the lateral launch fastest (99 % after 400 episodes, against 80 % at 0.6 s
+    and 66 % at 0.5 s). A full home->forward stroke in 0.7 s peaks at 1.01x / 1.16x / 0.87x the
+    reference's joint velocity limits (0.83x / 0.96x / 0.72x at 0.85 s); the controller clips the
+    commanded velocity at the limits.
     """
 
     home_xy_m: Tuple[float, float] = (0.70, 0.0)  # action 0, robot frame

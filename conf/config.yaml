@@ -53,7 +53,7 @@ env:
     mallet_solref: [0.02, 0.3]
     mallet_solimp: [0.9, 0.95, 0.001, 0.5, 2.0]
     timestep_s: 0.001
-    solver_iterations: 2
+    solver_iterations: 1
     solver_ls_iterations: 4
   arm:
     link_lengths_m: [0.55, 0.44, 0.44]

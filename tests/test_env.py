@@ -114,11 +114,33 @@ def test_joint_limits_hold_under_both_primitives(env, env_cfg, moving_runs):
     q, qd = jax.jit(lambda s: jax.lax.scan(body, s, actions))(state)[1]
     q, qd = np.asarray(q), np.asarray(qd)
     assert np.all(np.abs(q) < lim)
-    # full strokes stay within the reference joint velocity limits (+5 % tracking overshoot)
-    assert np.all(np.abs(qd) < 1.05 * np.asarray(env_cfg.arm.joint_velocity_limit_radps))
+    # the calibrated 0.7 s strokes exceed joint 2's reference velocity limit by about 21 %
+    # (README, "Primitives"); joints 1 and 3 stay within 5 %; the overshoot stays bounded
+    ratio = np.abs(qd).max(0) / np.asarray(env_cfg.arm.joint_velocity_limit_radps)
+    assert env_cfg.primitives.forward_duration_s == 0.7
+    assert ratio[0] < 1.05 and ratio[2] < 1.05 and 1.1 < ratio[1] < 1.3, ratio
     for run in (timed, home, rand):  # timed switching, always home, random switching every step
         assert np.all(np.abs(run["qpos_arm"]) < lim)
         assert np.isfinite(run["obs"]).all()
+
+
+def test_085s_primitives_respect_joint_velocity_limits(env_cfg):
+    """The conservative option: 0.85 s strokes stay within the reference's limits (+5 % tracking)."""
+    import dataclasses
+
+    from airhockey_jax.config import PrimitiveConfig
+
+    slow = dataclasses.replace(env_cfg, primitives=PrimitiveConfig(home_duration_s=0.85, forward_duration_s=0.85))
+    env = AirHockeyEnv(slow)
+    _, state = env.reset_to(jnp.array([1.0, 0.3]), jnp.zeros(2))
+    actions = jnp.array(([1] * 25 + [0] * 25) * 2, jnp.int32)
+
+    def body(s, a):
+        s = env.step(s, a)[1]
+        return s, s.data.qvel[:3]
+
+    qd = jax.jit(lambda s: jax.lax.scan(body, s, actions))(state)[1]
+    assert np.all(np.abs(np.asarray(qd)) < 1.05 * np.asarray(slow.arm.joint_velocity_limit_radps))
 
 
 @pytest.mark.parametrize(

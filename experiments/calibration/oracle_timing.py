@@ -35,3 +35,18 @@ for duration_s in (0.4, 0.5, 0.6, 0.7, 0.85):
         ks = WAITS[ok[i]]
         span = f"k = {ks.min()}..{ks.max()} ({ok[i].sum()} values)" if ks.size else "no k succeeds"
         print(f"  {v:.1f} m/s: {span}; lengths {length[i][ok[i]][:3].tolist()}")
+
+# The "always forward" policy (commit at the first step) with the default primitives, per
+# speed range of the paper's conditions: the local optimum an agent that cannot time falls into.
+env = AirHockeyEnv(EnvConfig())
+
+
+def always_forward(v):
+    _, state = env.reset_to(jnp.array([1.0, 0.45]), jnp.array([0.0, -v]))
+    return rollout(env, state, lambda obs, t: jnp.int32(1))["success"].any()
+
+
+print(f"always forward, default primitives ({EnvConfig().primitives.forward_duration_s} s):")
+for lo, hi in ((1.2, 1.2), (1.0, 1.5), (0.7, 0.9), (0.7, 1.2), (0.7, 1.5), (0.5, 2.0)):
+    ok = jax.jit(jax.vmap(always_forward))(jnp.linspace(lo, hi, 101))
+    print(f"  speed in [{lo}, {hi}] m/s: success {float(ok.mean()):.2f} (101 speeds)")
