@@ -1,0 +1,31 @@
+"""How much of the readout input changes within an episode? Untrained agent, default config,
+tuning seed 1000, one episode each of a slow and a lateral launch.
+
+    python experiments/calibration/feature_structure.py
+
+Prints the median relative residual of the filtered counts s(t) off their time-mean direction,
+and the share of the second moment sum_t |s(t)|^2 that varies over time (the rest is the
+episode-constant part a linear readout sees as a bias).
+"""
+
+import jax, jax.numpy as jnp, numpy as np
+from airhockey_jax.experiment import RunConfig, ConditionConfig, conditions_pytree
+from airhockey_jax.train import make_train
+run = RunConfig(n_seeds=1, n_episodes=2, chunk_episodes=2, conditions=(
+    ConditionConfig(name="slow", x_m=1.0, y_m=0.45, speed_min_mps=0.7, speed_max_mps=0.9),
+    ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.2, speed_max_mps=1.2)))
+fns = make_train(run.train_config())
+conds = conditions_pytree(run)
+for c in range(2):
+    cond = jax.tree.map(lambda x: x[c], conds)
+    st = fns.init(jax.random.key(1000), cond)
+    _, _, tr = jax.jit(fns.episode)(st.weights, st.reservoir, cond, jax.random.key(7))
+    s = np.asarray(tr["filtered"])[np.asarray(tr["valid"])]  # (T, N)
+    sbar = s.mean(0)
+    u = sbar / np.linalg.norm(sbar)
+    proj = np.outer(s @ u, u)
+    resid = np.linalg.norm(s - proj, axis=1) / np.linalg.norm(s, axis=1)
+    cen = s - sbar
+    print(run.conditions[c].name, "T", len(s), "residual off the mean direction: median %.2f" % np.median(resid[2:]),
+          "| variance over time / total second moment: %.3f" % ((cen**2).sum() / (s**2).sum()),
+          "| active neurons per step %.0f" % (s > 0).sum(1).mean())
