@@ -103,8 +103,10 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         k_reset, k_steps = jax.random.split(key)
         obs, env_state = env.reset(k_reset, condition.task)
         zeros_w = jnp.zeros_like(weights)
+        tally = dict(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
+                     nan_step=jnp.full((), -1, jnp.int32))  # the trial's summary so far
         carry = dict(env=env_state, obs=obs, neurons=res.init_state(rcfg), s=jnp.zeros(rcfg.n_neurons),
-                     trace=zeros_w, grad=zeros_w, ended=jnp.zeros((), bool))
+                     trace=zeros_w, grad=zeros_w, ended=jnp.zeros((), bool), tally=tally)
         return carry, k_steps
 
     def step(c, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition):
@@ -120,9 +122,14 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         trace = jnp.where(live, ocfg.gamma * c["trace"] + ro.eligibility(pi, action, s), c["trace"])
         reward = jnp.where(live, reward, 0.0)
         keep = lambda new, old: jnp.where(live, new, old)
+        tl = c["tally"]
+        first_bad = live & ~info["finite"] & (tl["nan_step"] < 0)
+        tally = dict(success=tl["success"] | (info["success"] & live), ret=tl["ret"] + reward,
+                     length=tl["length"] + live.astype(jnp.int32),
+                     nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl["nan_step"]))
         new = dict(env=jax.tree.map(keep, env2, c["env"]), obs=keep(obs2, c["obs"]),
                    neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace,
-                   ended=c["ended"] | done)
+                   ended=c["ended"] | done, tally=tally)
         out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
                    action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
                    obs=obs2)
@@ -133,14 +140,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         carry0, k_steps = trial_start(key, condition, weights)
         body = lambda c, t: step(c, t, k_steps, weights, reservoir, condition)
         last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
-        nonfinite = ~traj["finite"]
-        summary = dict(
-            success=traj["success"].any(),
-            ret=traj["reward"].sum(),
-            length=traj["valid"].sum().astype(jnp.int32),
-            nan_step=jnp.where(nonfinite.any(), jnp.argmax(nonfinite), -1).astype(jnp.int32),
-        )
-        return summary, last["grad"], traj
+        return last["tally"], last["grad"], traj
 
     def trial_keys(state: TrainState):
         key, k_ep = jax.random.split(state.key)
@@ -166,27 +166,20 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         def new_pair(st):
             key, keys = trial_keys(st)
             trials, k_steps = start(keys, condition, st.weights)
-            tally = dict(success=jnp.zeros(k, bool), ret=jnp.zeros(k), length=jnp.zeros(k, jnp.int32),
-                         nan_step=jnp.full(k, -1, jnp.int32))
-            return dict(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32), tally=tally)
+            return dict(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
 
         zeros = lambda dt: jnp.zeros((n_updates, k), dt)
         metrics0 = dict(success=zeros(bool), ret=zeros(jnp.float32), length=zeros(jnp.int32), nan_step=zeros(jnp.int32))
 
         def body(carry):
             st, pair, metrics, i = carry
-            trials, out = jax.vmap(step, (0, 0, 0, None, None, None))(
+            trials, _ = jax.vmap(step, (0, 0, 0, None, None, None))(
                 pair["trials"], pair["t"], pair["k_steps"], st.weights, st.reservoir, condition)
-            tl = pair["tally"]
-            bad = ~out["finite"] & (tl["nan_step"] < 0)
-            tally = dict(success=tl["success"] | out["success"], ret=tl["ret"] + out["reward"],
-                         length=tl["length"] + out["valid"].astype(jnp.int32),
-                         nan_step=jnp.where(bad, pair["t"], tl["nan_step"]))
-            pair = dict(pair, trials=trials, t=pair["t"] + 1, tally=tally)
+            pair = dict(pair, trials=trials, t=pair["t"] + 1)
             both = trials["ended"].all()
             # the update and the next pair are computed every step and kept only where both ended
             st2 = apply_grads(st, trials["grad"], pair["key"])
-            metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, tally)
+            metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, trials["tally"])
             sel = lambda a, b: jax.tree.map(lambda x, y: jnp.where(both, x, y), a, b)
             st = sel(st2, st)
             return st, sel(new_pair(st2), pair), sel(metrics2, metrics), i + both.astype(jnp.int32)
