@@ -270,6 +270,16 @@ def apply_overrides(env: EnvConfig, agent: AgentConfig, overrides, auto_reset: b
     return env, agent, tree["auto_reset"]
 
 
+# The whole paper as one program: 8 conditions x 10 seeds x 2 trials side by side, and
+# 2000 episodes / 2 trials per update.
+PAPER_LANES, PAPER_UPDATES = 160, 1000
+
+
+def paper_estimate_s(row: dict) -> float:
+    """Whole-paper wall time from a 160-lane row: every update at the measured pace, plus compile."""
+    return row["s_per_update"] * PAPER_UPDATES + row["compile_s"]
+
+
 def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     """Trainer throughput: lanes = seeds x trials_per_update of one condition."""
     from airhockey_jax.experiment import ConditionConfig, RunConfig, conditions_pytree
@@ -388,10 +398,9 @@ def main(argv=None):
             r["numpy_agent_steps_per_s"] = base * min(r["lanes"], nproc) / nproc
             r["ratio"] = r["agent_steps_per_s"] / r["numpy_agent_steps_per_s"]
     if args.mode == "agent":
-        # whole paper: 8 conditions x 10 seeds x 2 trials = 160 lanes, 1000 updates
-        at160 = [r for r in rows if r["lanes"] == 160]
+        at160 = [r for r in rows if r["lanes"] == PAPER_LANES]
         if at160:
-            meta["paper_estimate_s"] = at160[0]["s_per_update"] * 1000 + at160[0]["compile_s"]
+            meta["paper_estimate_s"] = paper_estimate_s(at160[0])
     print(f"\n# {args.mode} benchmark on {meta['device']}, commit {meta['commit']}, {meta['date']}, jax {meta['jax']}")
     cols = [k for k in rows[0] if k != "lanes"]
     print("| lanes | " + " | ".join(cols) + " |")
@@ -404,9 +413,14 @@ def main(argv=None):
                   f"MJX / python loop = {r['mjx_steps_per_s'] / r['python_loop_steps_per_s']:.3g}")
     if "paper_estimate_s" in meta:
         print(f"whole paper (160 lanes x 1000 updates) estimated: {meta['paper_estimate_s']:.0f} s including compile")
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+    _write_json(args.json, meta, rows)
+
+
+def _write_json(path, meta, rows) -> None:
+    if path:
+        from airhockey_jax.results import atomic_write
+
+        atomic_write(path, json.dumps({"meta": meta, "rows": rows}, indent=1))
 
 
 def _meta(args) -> dict:
@@ -416,7 +430,7 @@ def _meta(args) -> dict:
 
 
 def _main_levers(args):
-    lanes = (args.lanes or [160])[0]
+    lanes = (args.lanes or [PAPER_LANES])[0]
     rows = bench_levers(lanes, args.updates, args.neurons, args.only)
     meta = _meta(args)
     base = next((r for r in rows if "s_per_update" in r), None)
@@ -429,10 +443,8 @@ def _main_levers(args):
             print(f"| {r['variant']} | failed: {r['error']} | | | |")
             continue
         print(f"| {r['variant']} | {r['s_per_update']:.4g} | {base['s_per_update'] / r['s_per_update']:.3g} | "
-              f"{r['compile_s']:.3g} | {r['s_per_update'] * 1000 + r['compile_s']:.0f} |")
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"meta": meta, "rows": rows}, f, indent=1)
+              f"{r['compile_s']:.3g} | {paper_estimate_s(r):.0f} |")
+    _write_json(args.json, meta, rows)
 
 
 if __name__ == "__main__":
