@@ -100,19 +100,23 @@ def test_scripted_policy_hits_stationary_puck(env, env_cfg):
     assert not runs["valid"][0, step + 1:].any()
 
 
-def test_joint_limits_hold_under_both_primitives(env, env_cfg, moving_runs):
-    timed, home, rand = moving_runs
-    lim = np.asarray(env_cfg.arm.joint_range_rad)
-    # full home <-> forward strokes, from rest
+def _full_strokes_qd(env):
+    """Joint angles and velocities over two full home <-> forward strokes from rest."""
     _, state = env.reset_to(jnp.array([1.0, 0.3]), jnp.zeros(2))
     actions = jnp.array(([1] * 25 + [0] * 25) * 2, jnp.int32)
 
     def body(s, a):
-        _, s, _, _, _ = env.step(s, a)
+        s = env.step(s, a)[1]
         return s, (s.data.qpos[:3], s.data.qvel[:3])
 
     q, qd = jax.jit(lambda s: jax.lax.scan(body, s, actions))(state)[1]
-    q, qd = np.asarray(q), np.asarray(qd)
+    return np.asarray(q), np.asarray(qd)
+
+
+def test_joint_limits_hold_under_both_primitives(env, env_cfg, moving_runs):
+    timed, home, rand = moving_runs
+    lim = np.asarray(env_cfg.arm.joint_range_rad)
+    q, qd = _full_strokes_qd(env)
     assert np.all(np.abs(q) < lim)
     # the calibrated 0.7 s strokes exceed joint 2's reference velocity limit by about 21 %
     # (README, "Primitives"); joints 1 and 3 stay within 5 %; the overshoot stays bounded
@@ -131,16 +135,8 @@ def test_085s_primitives_respect_joint_velocity_limits(env_cfg):
     from airhockey_jax.config import PrimitiveConfig
 
     slow = dataclasses.replace(env_cfg, primitives=PrimitiveConfig(home_duration_s=0.85, forward_duration_s=0.85))
-    env = AirHockeyEnv(slow)
-    _, state = env.reset_to(jnp.array([1.0, 0.3]), jnp.zeros(2))
-    actions = jnp.array(([1] * 25 + [0] * 25) * 2, jnp.int32)
-
-    def body(s, a):
-        s = env.step(s, a)[1]
-        return s, s.data.qvel[:3]
-
-    qd = jax.jit(lambda s: jax.lax.scan(body, s, actions))(state)[1]
-    assert np.all(np.abs(np.asarray(qd)) < 1.05 * np.asarray(slow.arm.joint_velocity_limit_radps))
+    _, qd = _full_strokes_qd(AirHockeyEnv(slow))
+    assert np.all(np.abs(qd) < 1.05 * np.asarray(slow.arm.joint_velocity_limit_radps))
 
 
 @pytest.mark.parametrize(
