@@ -375,6 +375,8 @@ def main(argv=None):
     lanes = args.lanes or ([1, 160, 1024, 8192] if gpu else ([1, 16, 256] if args.mode == "env" else [2, 16, 160]))
     if any(n < 1 for n in lanes):
         ap.error("--lanes must be positive")
+    if args.mode == "agent":  # an agent lane is one trial; a seed runs its update's 2 trials side by side
+        lanes = [max(n // 2, 1) * 2 for n in lanes]
     cfg = EnvConfig()
     rows = []
     for n in lanes:
