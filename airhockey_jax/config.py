@@ -238,6 +238,9 @@ class ReadoutConfig:
     gamma: float = 0.998  # eligibility trace decay per control step
     trials_per_update: int = 2
     optimizer: str = "sgd"  # "sgd" (Eq. 1) or "adam"
+    # 0: Eq. 1 as printed. > 0: a departure, a reward baseline (see readout.with_baseline): b, the
+    # running mean of the episode return (reward units), moves by this fraction toward each update's mean
+    baseline_rate: float = 0.0
 
     def validate(self) -> None:
         _check(self.n_actions == 2, "readout.n_actions must be 2 (home, forward)")
@@ -247,6 +250,7 @@ class ReadoutConfig:
         _check(self.trials_per_update >= 1, "readout.trials_per_update must be >= 1")
         _check(self.optimizer in ("sgd", "adam"), f"readout.optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
         _check(self.init_std >= 0, "readout.init_std must be >= 0")
+        _check(0 <= self.baseline_rate <= 1, f"readout.baseline_rate must be in [0, 1], got {self.baseline_rate}")
 
 
 @dataclasses.dataclass(frozen=True)

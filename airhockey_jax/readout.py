@@ -39,6 +39,17 @@ def eligibility(pi: jnp.ndarray, action, filtered: jnp.ndarray) -> jnp.ndarray:
     return filtered[:, None] * (pi - jax.nn.one_hot(action, pi.shape[-1]))[None, :]
 
 
+def with_baseline(G: jnp.ndarray, e_sum: jnp.ndarray, baseline: jnp.ndarray) -> jnp.ndarray:
+    """Eq. 1's G with a reward baseline b (a departure from the paper, off by default).
+
+    G = sum_t' e^t' R^t' with R^t' = sum_{t >= t'} gamma^(t-t') r^t the discounted reward to go;
+    REINFORCE with a baseline uses R^t' - b instead, i.e. G - b sum_t' e^t'. Without it every
+    action of an episode with a positive return is reinforced; with it, only those of episodes
+    better than usual, and those of worse episodes are weakened.
+    """
+    return G - baseline * e_sum
+
+
 def make_optimizer(cfg: ReadoutConfig) -> optax.GradientTransformation:
     if cfg.optimizer == "adam":
         return optax.adam(cfg.learning_rate)

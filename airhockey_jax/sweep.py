@@ -137,7 +137,7 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
         if not os.path.exists(fp_path) or open(fp_path).read() != fingerprint:
             raise ConfigError(f"{out_dir} holds checkpoints of a different configuration; "
                               "choose another output directory (hydra.run.dir=...) or delete it")
-        target = {"state": _to_saveable(state), "metrics": metrics}
+        target = {"state": _to_saveable(state, run), "metrics": metrics}
         restored = manager.restore(latest, args=ocp.args.StandardRestore(target))
         state = _from_saveable(restored["state"], state)
         metrics = {k: np.asarray(v) for k, v in restored["metrics"].items()}
@@ -162,7 +162,7 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
         sl = slice(chunk * run.chunk_episodes, (chunk + 1) * run.chunk_episodes)
         for k in metrics:
             metrics[k][:, :, sl] = np.asarray(m[k]).reshape(C, S, -1)
-        manager.save(chunk + 1, args=ocp.args.StandardSave({"state": _to_saveable(state), "metrics": metrics}))
+        manager.save(chunk + 1, args=ocp.args.StandardSave({"state": _to_saveable(state, run), "metrics": metrics}))
         done = (chunk + 1) * run.chunk_episodes
         elapsed = time.time() - t_run
         rate = elapsed / max(chunk + 1 - start_chunk, 1)
@@ -180,17 +180,22 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
     return summary
 
 
-def _to_saveable(state) -> dict:
+def _to_saveable(state, run: RunConfig) -> dict:
     """What a checkpoint holds: the learned part of the state. The reservoirs (input synapses
-    and mismatch, most of the bytes) are a pure function of the seed and are redrawn by `init`."""
-    return {"weights": state.weights, "opt_state": state.opt_state, "key": jax.random.key_data(state.key),
-            "updates_done": state.updates_done}
+    and mismatch, most of the bytes) are a pure function of the seed and are redrawn by `init`.
+    The reward baseline is learned state only when it is used (readout.baseline_rate > 0)."""
+    saved = {"weights": state.weights, "opt_state": state.opt_state, "key": jax.random.key_data(state.key),
+             "updates_done": state.updates_done}
+    if run.agent.readout.baseline_rate > 0:
+        saved["baseline"] = state.baseline
+    return saved
 
 
 def _from_saveable(saved: dict, fresh):
     """`fresh`: the state `init` gives for the same run (it supplies the reservoirs)."""
     return fresh.replace(weights=saved["weights"], opt_state=saved["opt_state"], updates_done=saved["updates_done"],
-                         key=jax.random.wrap_key_data(jnp.asarray(saved["key"])))
+                         key=jax.random.wrap_key_data(jnp.asarray(saved["key"])),
+                         baseline=saved.get("baseline", fresh.baseline))
 
 
 @hydra.main(version_base=None, config_path="../conf", config_name="config")

@@ -72,13 +72,14 @@ class TrainState:
     reservoir: res.ReservoirParams
     key: jnp.ndarray
     updates_done: jnp.ndarray  # int32
+    baseline: jnp.ndarray  # () running mean of the episode return (used when readout.baseline_rate > 0)
 
 
 class TrainFns(NamedTuple):
     init: Callable  # (key, condition) -> TrainState
     run: Callable  # (state, condition, n_updates) -> (state, metrics)   [n_updates static]
     train: Callable  # (key, condition) -> (state, metrics)   all cfg.n_updates
-    episode: Callable  # (weights, reservoir, condition, key) -> (summary, grad, trajectory)
+    episode: Callable  # (weights, reservoir, condition, key) -> (summary, (G, sum_t e^t), trajectory)
 
 
 def make_train(cfg: TrainConfig) -> TrainFns:
@@ -96,7 +97,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         weights = ro.init_weights(k_w, rcfg.n_neurons, ocfg)
         return TrainState(weights=weights, opt_state=optimizer.init(weights),
                           reservoir=res.init_params(k_res, rcfg, n_inputs), key=k_run,
-                          updates_done=jnp.zeros((), jnp.int32))
+                          updates_done=jnp.zeros((), jnp.int32), baseline=jnp.zeros((), jnp.float32))
 
     def trial_start(key, condition: Condition, weights):
         """Reset of one trial: its carry and its step key (as `episode` splits the trial key)."""
@@ -106,7 +107,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         tally = dict(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
                      nan_step=jnp.full((), -1, jnp.int32))  # the trial's summary so far
         carry = dict(env=env_state, obs=obs, neurons=res.init_state(rcfg), s=jnp.zeros(rcfg.n_neurons),
-                     trace=zeros_w, grad=zeros_w, ended=jnp.zeros((), bool), tally=tally)
+                     trace=zeros_w, grad=zeros_w, e_sum=zeros_w, ended=jnp.zeros((), bool), tally=tally)
         return carry, k_steps
 
     def step(c, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition):
@@ -119,7 +120,8 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         action = jax.random.categorical(k_act, jnp.log(pi + 1e-30))
         obs2, env2, reward, done, info = env.step(c["env"], action, condition.task)
         live = ~c["ended"]
-        trace = jnp.where(live, ocfg.gamma * c["trace"] + ro.eligibility(pi, action, s), c["trace"])
+        e = jnp.where(live, ro.eligibility(pi, action, s), 0.0)
+        trace = jnp.where(live, ocfg.gamma * c["trace"] + e, c["trace"])
         reward = jnp.where(live, reward, 0.0)
         keep = lambda new, old: jnp.where(live, new, old)
         tl = c["tally"]
@@ -128,7 +130,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                      length=tl["length"] + live.astype(jnp.int32),
                      nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl["nan_step"]))
         new = dict(env=jax.tree.map(keep, env2, c["env"]), obs=keep(obs2, c["obs"]),
-                   neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace,
+                   neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace, e_sum=c["e_sum"] + e,
                    ended=c["ended"] | done, tally=tally)
         out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
                    action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
@@ -136,25 +138,30 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         return new, out
 
     def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key):
-        """One trial with fixed weights: (summary, e-prop gradient G, per-step trajectory)."""
+        """One trial with fixed weights: (summary, (e-prop gradient G, sum_t e^t), trajectory)."""
         carry0, k_steps = trial_start(key, condition, weights)
         body = lambda c, t: step(c, t, k_steps, weights, reservoir, condition)
         last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
-        return last["tally"], last["grad"], traj
+        return last["tally"], (last["grad"], last["e_sum"]), traj
 
     def trial_keys(state: TrainState):
         key, k_ep = jax.random.split(state.key)
         return key, jax.random.split(k_ep, ocfg.trials_per_update)
 
-    def apply_grads(state: TrainState, grads, key) -> TrainState:
-        updates, opt_state = optimizer.update(grads.sum(0), state.opt_state, state.weights)
+    def apply_grads(state: TrainState, grads, returns, key) -> TrainState:
+        """Eq. 1 summed over the update's trials; grads = (G, sum_t e^t) stacked over trials."""
+        G, e_sum = grads
+        if ocfg.baseline_rate > 0:
+            G = ro.with_baseline(G, e_sum, state.baseline)
+        baseline = state.baseline + ocfg.baseline_rate * (returns.mean() - state.baseline)
+        updates, opt_state = optimizer.update(G.sum(0), state.opt_state, state.weights)
         return state.replace(weights=optax.apply_updates(state.weights, updates), opt_state=opt_state, key=key,
-                             updates_done=state.updates_done + 1)
+                             updates_done=state.updates_done + 1, baseline=baseline)
 
     def update(state: TrainState, condition: Condition):
         key, keys = trial_keys(state)
         summary, grads, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
-        return apply_grads(state, grads, key), summary
+        return apply_grads(state, grads, summary["ret"], key), summary
 
     def run_fixed(state: TrainState, condition: Condition, n_updates: int):
         return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
@@ -178,7 +185,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             pair = dict(pair, trials=trials, t=pair["t"] + 1)
             both = trials["ended"].all()
             # the update and the next pair are computed every step and kept only where both ended
-            st2 = apply_grads(st, trials["grad"], pair["key"])
+            st2 = apply_grads(st, (trials["grad"], trials["e_sum"]), trials["tally"]["ret"], pair["key"])
             metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, trials["tally"])
             sel = lambda a, b: jax.tree.map(lambda x, y: jnp.where(both, x, y), a, b)
             st = sel(st2, st)

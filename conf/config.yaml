@@ -123,3 +123,4 @@ agent:
     gamma: 0.998
     trials_per_update: 2
     optimizer: sgd
+    baseline_rate: 0.0

@@ -1,15 +1,18 @@
 """The learning rule against brute force, the trainer's batching and resume, configs, NaN, learning."""
 
 import dataclasses
+import json
 import os
 import subprocess
 import sys
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import yaml
 
+from airhockey_jax import readout as ro
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig, ReservoirConfig, TableConfig
 from airhockey_jax.experiment import ConditionConfig, RunConfig, build_run_config, conditions_pytree, to_dict
 from airhockey_jax.sweep import PhysicsError, Runner, execute
@@ -30,6 +33,11 @@ def tiny_run(**kw) -> RunConfig:
     return RunConfig(**base)
 
 
+def _with_baseline(run: RunConfig, rate: float = 0.5) -> RunConfig:
+    readout = dataclasses.replace(run.agent.readout, baseline_rate=rate)
+    return dataclasses.replace(run, agent=dataclasses.replace(run.agent, readout=readout))
+
+
 @pytest.fixture(scope="module")
 def tiny():
     run = tiny_run()
@@ -46,43 +54,62 @@ def test_eprop_gradient_matches_brute_force_eq1(tiny):
     run, fns, conds = tiny
     cond = _cond(conds, 1)
     state = fns.init(jax.random.key(5), cond)
-    summ, grad, traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
+    summ, (grad, e_sum), traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
     traj = jax.device_get(traj)
     valid = traj["valid"]
     s, pi, a, r = (np.asarray(traj[k], np.float64) for k in ("filtered", "pi", "action", "reward"))
     gamma = run.agent.readout.gamma
     T, N = s.shape
-    brute = np.zeros((N, 2))
+    brute, brute_e = np.zeros((N, 2)), np.zeros((N, 2))
     for t in range(T):  # Eq. 1: sum_t r^t sum_{t' <= t} gamma^(t-t') (pi_k^t' - 1[a^t' = k]) s_i^t'
         if not valid[t]:
             continue
+        brute_e += np.outer(s[t], pi[t] - np.eye(2)[int(a[t])])
         for tp in range(t + 1):
             if valid[tp]:
                 onehot = np.eye(2)[int(a[tp])]
                 brute += r[t] * gamma ** (t - tp) * np.outer(s[tp], pi[tp] - onehot)
     assert np.abs(brute).max() > 0
     np.testing.assert_allclose(np.asarray(grad), brute, rtol=1e-4, atol=1e-4 * np.abs(brute).max())
+    np.testing.assert_allclose(np.asarray(e_sum), brute_e, rtol=1e-4, atol=1e-4 * np.abs(brute_e).max())
     assert int(summ["length"]) == valid.sum()
     np.testing.assert_allclose(float(summ["ret"]), r[valid].sum(), rtol=1e-5)
+    # with a baseline b: sum_t' e^t' (R^t' - b), R^t' the discounted reward to go from t'
+    b = 0.7
+    brute_b = np.zeros((N, 2))
+    for tp in range(T):
+        if valid[tp]:
+            togo = sum(r[t] * gamma ** (t - tp) for t in range(tp, T) if valid[t])
+            brute_b += (togo - b) * np.outer(s[tp], pi[tp] - np.eye(2)[int(a[tp])])
+    got = np.asarray(ro.with_baseline(grad, e_sum, b))
+    np.testing.assert_allclose(got, brute_b, rtol=1e-4, atol=1e-4 * np.abs(brute_b).max())
 
 
-def test_update_is_sgd_on_the_two_trials(tiny):
-    run, fns, conds = tiny
-    cond = _cond(conds, 1)
+@pytest.mark.parametrize("baseline_rate", [0.0, 0.5])
+def test_update_is_sgd_on_the_two_trials(baseline_rate):
+    run = _with_baseline(tiny_run(), baseline_rate)
+    fns = make_train(run.train_config())
+    cond = _cond(conditions_pytree(run), 1)
     s0 = fns.init(jax.random.key(5), cond)
-    s1, _ = jax.jit(lambda s: fns.run(s, cond, 1))(s0)
+    s0 = s0.replace(baseline=jnp.float32(-1.5))  # a baseline from earlier updates
+    s1, m = jax.jit(lambda s: fns.run(s, cond, 1))(s0)
     _, k_ep = jax.random.split(s0.key)
     keys = jax.random.split(k_ep, 2)  # the update's two trials share the same weights
-    g = sum(np.asarray(jax.jit(fns.episode)(s0.weights, s0.reservoir, cond, k)[1]) for k in keys)
+    g, rets = 0.0, []
+    for k in keys:
+        summ, (G, e_sum), _ = jax.jit(fns.episode)(s0.weights, s0.reservoir, cond, k)
+        g = g + np.asarray(G) - (-1.5 if baseline_rate else 0.0) * np.asarray(e_sum)
+        rets.append(float(summ["ret"]))
     lr = run.agent.readout.learning_rate
     np.testing.assert_allclose(np.asarray(s1.weights), np.asarray(s0.weights) - lr * g, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(float(s1.baseline), -1.5 + baseline_rate * (np.mean(rets) + 1.5), rtol=1e-5)
 
 
 def test_auto_reset_gives_the_fixed_schedule_results():
     """Streaming updates (a seed's next pair starts when its trials end) vs one scan per update."""
     # pucks launched past the success line at random speeds: trials end at different steps
     away = ConditionConfig(name="away", x_m=1.0, y_m=0.0, speed_min_mps=0.8, speed_max_mps=2.0, heading_deg=0.0)
-    run = tiny_run(conditions=(away,))
+    run = _with_baseline(tiny_run(conditions=(away,)))
     fns, fixed = make_train(run.train_config()), make_train(dataclasses.replace(run.train_config(), auto_reset=False))
     assert run.train_config().auto_reset
     cond = _cond(conditions_pytree(run), 0)
@@ -96,6 +123,7 @@ def test_auto_reset_gives_the_fixed_schedule_results():
         np.testing.assert_array_equal(np.asarray(ma[k]), np.asarray(mb[k]), err_msg=k)
     np.testing.assert_allclose(np.asarray(ma["ret"]), np.asarray(mb["ret"]), rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(np.asarray(sa.weights), np.asarray(sb.weights), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(sa.baseline), np.asarray(sb.baseline), rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(np.asarray(sa.updates_done), [3, 3])
 
 
@@ -118,7 +146,7 @@ class _Interrupt(Exception):
 
 
 def test_resume_after_interruption_equals_uninterrupted(tmp_path):
-    run = tiny_run()
+    run = _with_baseline(tiny_run())  # the baseline is learned state: it must be checkpointed too
     runner = Runner(run)  # compiled once, shared by the three executions
     a = tmp_path / "a"
     summary_a = execute(run, str(a), log=lambda s: None, runner=runner)
@@ -147,6 +175,29 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
     with pytest.raises(ConfigError, match="different configuration"):
         execute(dataclasses.replace(run, seed=1), str(b), log=lambda s: None)
     assert (b / "config.yaml").read_text() == config_b
+
+
+def test_report_of_a_subset_reproduces_the_runs_own_results(tmp_path):
+    """The per-experiment report restores the last checkpoint and picks its conditions' lanes:
+    its statistics and per-episode rows are the run's own for those conditions."""
+    import gzip
+
+    from airhockey_jax.report import report
+
+    run = tiny_run()
+    summary = execute(run, str(tmp_path / "run"), log=lambda s: None)
+    out = tmp_path / "rep"
+    sub = report(str(tmp_path / "run"), ["lateral"], str(out), "sub", profile_episodes=2, log=lambda s: None)
+    assert list(sub["conditions"]) == ["lateral"]
+    assert sub["conditions"]["lateral"] == summary["conditions"]["lateral"]
+    assert sub["evaluation"]["lateral"] == summary["evaluation"]["lateral"]
+    rows = (tmp_path / "run" / "episodes.csv").read_text().strip().splitlines()
+    mine = gzip.open(out / "episodes.csv.gz", "rt").read().strip().splitlines()
+    assert mine == [rows[0]] + [r for r in rows[1:] if r.startswith("lateral,")]
+    prof = json.loads((out / "speed_profile.json").read_text())
+    assert prof[0]["condition"] == "lateral" and sum(b["episodes"] for b in prof[0]["bins"]) == 2 * run.n_seeds
+    with pytest.raises(ConfigError, match="no condition"):
+        report(str(tmp_path / "run"), ["nope"], str(out), "sub", log=lambda s: None)
 
 
 def test_nan_blow_up_is_reported_and_not_written(tmp_path):

@@ -1,0 +1,166 @@
+"""Reproduction report of one experiment from a finished run (issue 4).
+
+    python -m airhockey_jax.report RUN_DIR --experiment task_generalization --out experiments/task_generalization
+
+RUN_DIR is a sweep's output directory (its `config.yaml` and last checkpoint); the experiment's
+conditions are those of `conf/experiment/<experiment>.yaml`, looked up by name in the run (the
+`paper` experiment runs both of the paper's experiments as one program). Writes into --out,
+atomically: `summary.json` and `paper_comparison.md` for those conditions, `episodes.csv.gz`, the
+Fig. 2c learning curves, Fig. 2a/b before and after training (the run's own evaluation keys), and
+`speed_profile.md`/`.json`: success after training by puck speed, with the policy sampled (as
+in training) and greedy (argmax of the readout), on fresh starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import gzip
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import yaml
+
+from airhockey_jax import results
+from airhockey_jax.config import ConfigError
+from airhockey_jax.experiment import build_run_config
+
+CONF_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "conf", "experiment")
+GREEDY_GAIN = 1e4  # readout logits x this: the softmax becomes the argmax of the readout
+
+
+def experiment_conditions(name: str) -> list:
+    path = os.path.join(CONF_DIR, f"{name}.yaml")
+    if not os.path.exists(path):
+        known = sorted(f[:-5] for f in os.listdir(CONF_DIR) if f.endswith(".yaml"))
+        raise ConfigError(f"unknown experiment {name!r}; known: {known}")
+    return [c["name"] for c in yaml.safe_load(open(path))["conditions"]]
+
+
+def load_run(run_dir: str):
+    """(RunConfig, final TrainState of every lane, metrics (C, S, E)) of a finished run."""
+    import orbax.checkpoint as ocp
+
+    from airhockey_jax.sweep import Runner, _from_saveable, _to_saveable
+
+    run = build_run_config(yaml.safe_load(open(os.path.join(run_dir, "config.yaml"))))
+    runner = Runner(run)
+    fresh = runner.init(runner.keys, runner.conditions)
+    manager = ocp.CheckpointManager(os.path.abspath(os.path.join(run_dir, "checkpoints")))
+    step = manager.latest_step()
+    n_chunks = run.n_episodes // run.chunk_episodes
+    if step != n_chunks:
+        raise ConfigError(f"{run_dir}: last checkpoint is chunk {step} of {n_chunks}; the run has not finished")
+    C, S, E = len(run.conditions), run.n_seeds, run.n_episodes
+    metrics = {k: np.zeros((C, S, E), dt) for k, dt in (("success", bool), ("ret", np.float32), ("length", np.int32))}
+    restored = manager.restore(step, args=ocp.args.StandardRestore({"state": _to_saveable(fresh, run), "metrics": metrics}))
+    state = _from_saveable(restored["state"], fresh)
+    return run, runner, fresh, state, {k: np.asarray(v) for k, v in restored["metrics"].items()}
+
+
+def speed_profile(runner, state, lanes, n_episodes: int, key):
+    """Success after training by initial puck speed, sampled and greedy policy, per lane."""
+    from airhockey_jax.env import AirHockeyEnv
+
+    fns, env = runner.fns, AirHockeyEnv(runner.run.env)
+    sub = lambda tree: jax.tree.map(lambda x: x[lanes], tree)
+    st, cond = sub(state), sub(runner.conditions)
+
+    def one(weights, reservoir, condition, gain):
+        keys = jax.random.split(key, n_episodes)
+        summ, _, _ = jax.vmap(fns.episode, (None, None, None, 0))(gain * weights, reservoir, condition, keys)
+        # the launch speed, drawn as the episode's reset draws it (train.trial_start splits the key)
+        _, v = jax.vmap(lambda k: env.sample_puck(jax.random.split(k)[0], condition.task))(keys)
+        return summ["success"], jnp.hypot(v[:, 0], v[:, 1])
+
+    f = jax.jit(jax.vmap(one, (0, 0, 0, None)))
+    out = {}
+    for mode, gain in (("sampled", 1.0), ("greedy", GREEDY_GAIN)):
+        success, speed = jax.device_get(f(st.weights, st.reservoir, cond, jnp.float32(gain)))
+        out[mode] = (np.asarray(success), np.asarray(speed))
+    return out
+
+
+def write_speed_profile(names, seeds, profile, bins_mps, out_dir):
+    rows, lines = [], ["| condition | puck speed (m/s) | episodes | success, sampled policy | success, greedy policy |",
+                       "|---|---|---|---|---|"]
+    for i, name in enumerate(names):
+        sl = slice(i * seeds, (i + 1) * seeds)
+        s_succ, speed = profile["sampled"][0][sl].ravel(), profile["sampled"][1][sl].ravel()
+        g_succ = profile["greedy"][0][sl].ravel()
+        row = {"condition": name, "sampled": float(s_succ.mean()), "greedy": float(g_succ.mean()), "bins": []}
+        lines.append(f"| {name} | all | {s_succ.size} | {100 * s_succ.mean():.1f} % | {100 * g_succ.mean():.1f} % |")
+        if np.ptp(speed) > 1e-3:
+            for lo, hi in zip(bins_mps[:-1], bins_mps[1:]):
+                m = (speed >= lo) & (speed < hi)
+                if m.sum() == 0:
+                    continue
+                row["bins"].append({"speed_mps": [lo, hi], "episodes": int(m.sum()),
+                                    "sampled": float(s_succ[m].mean()), "greedy": float(g_succ[m].mean())})
+                lines.append(f"| | {lo:.1f}-{hi:.1f} | {int(m.sum())} | {100 * s_succ[m].mean():.1f} % | "
+                             f"{100 * g_succ[m].mean():.1f} % |")
+        rows.append(row)
+    results.atomic_write(os.path.join(out_dir, "speed_profile.json"), json.dumps(rows, indent=1))
+    results.atomic_write(os.path.join(out_dir, "speed_profile.md"), "\n".join(lines) + "\n")
+    return "\n".join(lines)
+
+
+def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, profile_episodes: int = 32, log=print):
+    """Write the report of conditions `names` of the finished run in run_dir into out_dir."""
+    if not os.path.exists(os.path.join(run_dir, "config.yaml")):
+        raise ConfigError(f"{run_dir} has no config.yaml: not a sweep output directory")
+    if profile_episodes < 1:
+        raise ConfigError(f"profile_episodes must be >= 1, got {profile_episodes}")
+    run, runner, fresh, state, metrics = load_run(run_dir)
+    have = [c.name for c in run.conditions]
+    missing = [n for n in names if n not in have]
+    if missing:
+        raise ConfigError(f"the run in {run_dir} has no condition(s) {missing}; it has {have}")
+    os.makedirs(out_dir, exist_ok=True)
+    idx = [have.index(n) for n in names]
+    S = run.n_seeds
+    lanes = np.concatenate([np.arange(c * S, (c + 1) * S) for c in idx])
+    sub_run = dataclasses.replace(run, conditions=tuple(run.conditions[c] for c in idx), name=name)
+    pick = lambda tree: jax.tree.map(lambda x: x[np.asarray(idx)], tree)
+    before = pick(runner.grid(runner.evaluate(fresh)))  # the run's own evaluation keys
+    after = pick(runner.grid(runner.evaluate(state)))
+    if wall_s is None:
+        wall_s = json.load(open(os.path.join(run_dir, "summary.json")))["wall_s"]
+    summary = results.write_all(sub_run, out_dir, pick(metrics), before, after, wall_s=wall_s)
+    csv_path = os.path.join(out_dir, "episodes.csv")
+    with open(csv_path, "rb") as f, gzip.open(csv_path + ".gz.tmp", "wb", compresslevel=9) as g:
+        g.write(f.read())
+    os.replace(csv_path + ".gz.tmp", csv_path + ".gz")
+    os.remove(csv_path)
+    hi = max(c.speed_max_mps for c in sub_run.conditions)
+    bins = np.round(np.arange(0.0, hi + 0.1 + 1e-9, 0.1), 2)
+    key = jax.random.fold_in(jax.random.key(run.seed), 20_000_003)  # starts unseen in training and evaluation
+    profile = speed_profile(runner, state, lanes, profile_episodes, key)
+    log(results.paper_table(summary["paper_comparison"]) if summary["paper_comparison"] else "")
+    log(write_speed_profile(names, S, profile, bins, out_dir))
+    return summary
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run_dir")
+    which = ap.add_mutually_exclusive_group(required=True)
+    which.add_argument("--experiment", help="report the conditions of conf/experiment/<name>.yaml")
+    which.add_argument("--conditions", nargs="+", help="report these conditions of the run")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--wall-s", type=float, default=None, help="the run's wall time, if it was resumed")
+    ap.add_argument("--profile-episodes", type=int, default=32,
+                    help="fresh starts for the speed profile (the same starts for every seed)")
+    args = ap.parse_args(argv)
+    try:
+        names = experiment_conditions(args.experiment) if args.experiment else args.conditions
+        report(args.run_dir, names, args.out, args.experiment or "report", args.wall_s, args.profile_episodes)
+    except ConfigError as e:
+        ap.error(str(e))
+
+
+if __name__ == "__main__":
+    main()
