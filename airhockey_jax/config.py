@@ -241,6 +241,9 @@ class ReadoutConfig:
     # 0: Eq. 1 as printed. > 0: a departure, a reward baseline (see readout.with_baseline): b, the
     # running mean of the episode return (reward units), moves by this fraction toward each update's mean
     baseline_rate: float = 0.0
+    # 0: Eq. 1 as printed. In [0, 1): a departure, a preconditioner (see readout.damp_mean_direction)
+    # that takes this fraction of the update along the direction of the mean filtered counts away
+    mean_direction_damping: float = 0.0
 
     def validate(self) -> None:
         _check(self.n_actions == 2, "readout.n_actions must be 2 (home, forward)")
@@ -251,6 +254,8 @@ class ReadoutConfig:
         _check(self.optimizer in ("sgd", "adam"), f"readout.optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
         _check(self.init_std >= 0, "readout.init_std must be >= 0")
         _check(0 <= self.baseline_rate <= 1, f"readout.baseline_rate must be in [0, 1], got {self.baseline_rate}")
+        _check(0 <= self.mean_direction_damping < 1,
+               f"readout.mean_direction_damping must be in [0, 1), got {self.mean_direction_damping}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -50,6 +50,20 @@ def with_baseline(G: jnp.ndarray, e_sum: jnp.ndarray, baseline: jnp.ndarray) -> 
     return G - baseline * e_sum
 
 
+def damp_mean_direction(G: jnp.ndarray, s_sum: jnp.ndarray, damping: float) -> jnp.ndarray:
+    """(I - c u u^T) G with u = s_sum / |s_sum|, the direction of the update's mean filtered
+    counts, and c = damping (a departure from the paper, off by default).
+
+    Most of the filtered counts is an episode-constant vector along u (experiments/calibration),
+    so Eq. 1's steps mostly move the readout's bias along u, and the directions that carry the
+    puck's position and time get small steps. For c < 1 the matrix is positive definite, so the
+    step is still an ascent direction of the same objective: a preconditioner, which lets a
+    learning rate 1 / (1 - c) times larger move the bias as before and the rest faster.
+    """
+    u = s_sum / jnp.maximum(jnp.linalg.norm(s_sum), 1e-12)
+    return G - damping * u[:, None] * (u @ G)[None, :]
+
+
 def make_optimizer(cfg: ReadoutConfig) -> optax.GradientTransformation:
     if cfg.optimizer == "adam":
         return optax.adam(cfg.learning_rate)

@@ -79,7 +79,7 @@ class TrainFns(NamedTuple):
     init: Callable  # (key, condition) -> TrainState
     run: Callable  # (state, condition, n_updates) -> (state, metrics)   [n_updates static]
     train: Callable  # (key, condition) -> (state, metrics)   all cfg.n_updates
-    episode: Callable  # (weights, reservoir, condition, key) -> (summary, (G, sum_t e^t), trajectory)
+    episode: Callable  # (weights, reservoir, condition, key) -> (summary, (G, sum_t e^t, sum_t s^t), trajectory)
 
 
 def make_train(cfg: TrainConfig) -> TrainFns:
@@ -107,7 +107,8 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         tally = dict(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
                      nan_step=jnp.full((), -1, jnp.int32))  # the trial's summary so far
         carry = dict(env=env_state, obs=obs, neurons=res.init_state(rcfg), s=jnp.zeros(rcfg.n_neurons),
-                     trace=zeros_w, grad=zeros_w, e_sum=zeros_w, ended=jnp.zeros((), bool), tally=tally)
+                     trace=zeros_w, grad=zeros_w, e_sum=zeros_w, s_sum=jnp.zeros(rcfg.n_neurons),
+                     ended=jnp.zeros((), bool), tally=tally)
         return carry, k_steps
 
     def step(c, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition):
@@ -131,6 +132,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                      nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl["nan_step"]))
         new = dict(env=jax.tree.map(keep, env2, c["env"]), obs=keep(obs2, c["obs"]),
                    neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace, e_sum=c["e_sum"] + e,
+                   s_sum=c["s_sum"] + jnp.where(live, s, 0.0),
                    ended=c["ended"] | done, tally=tally)
         out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
                    action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
@@ -138,23 +140,27 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         return new, out
 
     def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key):
-        """One trial with fixed weights: (summary, (e-prop gradient G, sum_t e^t), trajectory)."""
+        """One trial with fixed weights: (summary, (e-prop gradient G, sum_t e^t, sum_t s^t), trajectory)."""
         carry0, k_steps = trial_start(key, condition, weights)
         body = lambda c, t: step(c, t, k_steps, weights, reservoir, condition)
         last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
-        return last["tally"], (last["grad"], last["e_sum"]), traj
+        return last["tally"], (last["grad"], last["e_sum"], last["s_sum"]), traj
 
     def trial_keys(state: TrainState):
         key, k_ep = jax.random.split(state.key)
         return key, jax.random.split(k_ep, ocfg.trials_per_update)
 
     def apply_grads(state: TrainState, grads, returns, key) -> TrainState:
-        """Eq. 1 summed over the update's trials; grads = (G, sum_t e^t) stacked over trials."""
-        G, e_sum = grads
+        """Eq. 1 summed over the update's trials; grads = (G, sum_t e^t, sum_t s^t) stacked over
+        trials. The optional departures (baseline, mean-direction damping) are off by default."""
+        G, e_sum, s_sum = grads
         if ocfg.baseline_rate > 0:
             G = ro.with_baseline(G, e_sum, state.baseline)
+        G = G.sum(0)
+        if ocfg.mean_direction_damping > 0:
+            G = ro.damp_mean_direction(G, s_sum.sum(0), ocfg.mean_direction_damping)
         baseline = state.baseline + ocfg.baseline_rate * (returns.mean() - state.baseline)
-        updates, opt_state = optimizer.update(G.sum(0), state.opt_state, state.weights)
+        updates, opt_state = optimizer.update(G, state.opt_state, state.weights)
         return state.replace(weights=optax.apply_updates(state.weights, updates), opt_state=opt_state, key=key,
                              updates_done=state.updates_done + 1, baseline=baseline)
 
@@ -185,7 +191,8 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             pair = dict(pair, trials=trials, t=pair["t"] + 1)
             both = trials["ended"].all()
             # the update and the next pair are computed every step and kept only where both ended
-            st2 = apply_grads(st, (trials["grad"], trials["e_sum"]), trials["tally"]["ret"], pair["key"])
+            grads = (trials["grad"], trials["e_sum"], trials["s_sum"])
+            st2 = apply_grads(st, grads, trials["tally"]["ret"], pair["key"])
             metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, trials["tally"])
             sel = lambda a, b: jax.tree.map(lambda x, y: jnp.where(both, x, y), a, b)
             st = sel(st2, st)

@@ -124,3 +124,4 @@ agent:
     trials_per_update: 2
     optimizer: sgd
     baseline_rate: 0.0
+    mean_direction_damping: 0.0

@@ -54,7 +54,7 @@ def test_eprop_gradient_matches_brute_force_eq1(tiny):
     run, fns, conds = tiny
     cond = _cond(conds, 1)
     state = fns.init(jax.random.key(5), cond)
-    summ, (grad, e_sum), traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
+    summ, (grad, e_sum, s_sum), traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
     traj = jax.device_get(traj)
     valid = traj["valid"]
     s, pi, a, r = (np.asarray(traj[k], np.float64) for k in ("filtered", "pi", "action", "reward"))
@@ -72,6 +72,7 @@ def test_eprop_gradient_matches_brute_force_eq1(tiny):
     assert np.abs(brute).max() > 0
     np.testing.assert_allclose(np.asarray(grad), brute, rtol=1e-4, atol=1e-4 * np.abs(brute).max())
     np.testing.assert_allclose(np.asarray(e_sum), brute_e, rtol=1e-4, atol=1e-4 * np.abs(brute_e).max())
+    np.testing.assert_allclose(np.asarray(s_sum), s[valid].sum(0), rtol=1e-5)
     assert int(summ["length"]) == valid.sum()
     np.testing.assert_allclose(float(summ["ret"]), r[valid].sum(), rtol=1e-5)
     # with a baseline b: sum_t' e^t' (R^t' - b), R^t' the discounted reward to go from t'
@@ -85,9 +86,23 @@ def test_eprop_gradient_matches_brute_force_eq1(tiny):
     np.testing.assert_allclose(got, brute_b, rtol=1e-4, atol=1e-4 * np.abs(brute_b).max())
 
 
-@pytest.mark.parametrize("baseline_rate", [0.0, 0.5])
-def test_update_is_sgd_on_the_two_trials(baseline_rate):
+def test_mean_direction_damping_is_a_projection():
+    rng = np.random.default_rng(0)
+    G, s_sum = rng.normal(size=(7, 2)), rng.uniform(1, 2, size=7)
+    u = s_sum / np.linalg.norm(s_sum)
+    P = np.eye(7) - 0.9 * np.outer(u, u)
+    np.testing.assert_allclose(np.asarray(ro.damp_mean_direction(jnp.asarray(G), jnp.asarray(s_sum), 0.9)), P @ G,
+                               rtol=1e-5, atol=1e-6)
+    assert np.all(np.linalg.eigvalsh(P) > 0)  # an ascent direction still
+    out = np.asarray(ro.damp_mean_direction(jnp.asarray(np.outer(u, [1.0, -1.0])), jnp.asarray(s_sum), 0.9))
+    np.testing.assert_allclose(out, 0.1 * np.outer(u, [1.0, -1.0]), rtol=1e-5)  # along u: scaled by 1 - c
+
+
+@pytest.mark.parametrize("baseline_rate, damping", [(0.0, 0.0), (0.5, 0.0), (0.5, 0.9)])
+def test_update_is_sgd_on_the_two_trials(baseline_rate, damping):
     run = _with_baseline(tiny_run(), baseline_rate)
+    readout = dataclasses.replace(run.agent.readout, mean_direction_damping=damping)
+    run = dataclasses.replace(run, agent=dataclasses.replace(run.agent, readout=readout))
     fns = make_train(run.train_config())
     cond = _cond(conditions_pytree(run), 1)
     s0 = fns.init(jax.random.key(5), cond)
@@ -95,11 +110,14 @@ def test_update_is_sgd_on_the_two_trials(baseline_rate):
     s1, m = jax.jit(lambda s: fns.run(s, cond, 1))(s0)
     _, k_ep = jax.random.split(s0.key)
     keys = jax.random.split(k_ep, 2)  # the update's two trials share the same weights
-    g, rets = 0.0, []
+    g, s_tot, rets = 0.0, 0.0, []
     for k in keys:
-        summ, (G, e_sum), _ = jax.jit(fns.episode)(s0.weights, s0.reservoir, cond, k)
-        g = g + np.asarray(G) - (-1.5 if baseline_rate else 0.0) * np.asarray(e_sum)
+        summ, (G, e_sum, s_sum), _ = jax.jit(fns.episode)(s0.weights, s0.reservoir, cond, k)
+        g = g + np.asarray(G, np.float64) - (-1.5 if baseline_rate else 0.0) * np.asarray(e_sum, np.float64)
+        s_tot = s_tot + np.asarray(s_sum, np.float64)
         rets.append(float(summ["ret"]))
+    u = s_tot / np.linalg.norm(s_tot)
+    g = g - damping * np.outer(u, u @ g)
     lr = run.agent.readout.learning_rate
     np.testing.assert_allclose(np.asarray(s1.weights), np.asarray(s0.weights) - lr * g, rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(float(s1.baseline), -1.5 + baseline_rate * (np.mean(rets) + 1.5), rtol=1e-5)
