@@ -11,6 +11,8 @@ agent : full-agent control steps per second (encoder, 20 ms reservoir, readout, 
         `--set env.table.solver_iterations=1` (repeatable) overrides any env/agent config key.
 levers: the speed levers of `experiments/benchmarks/levers.md`, each an `agent` run in its own
         process (so XLA flags can differ) at one lane count, as ratios to the first variant.
+scaling: the sweep's sharded program on 1, 2, 4, ... visible devices at a fixed number of lanes
+        per device (issue 6): steps/s per device and the efficiency against one device.
 Prints a table last; `--json PATH` also writes the figures.
 """
 
@@ -309,6 +311,48 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     return steps / dt, compile_s, dt / n_updates
 
 
+def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrides=()):
+    """Issue 6: the sweep's own sharded program (`sweep.Runner`, lanes over a 1-D device mesh)
+    on 1, 2, 4, ... of the visible devices with the same lanes per device; rows with agent
+    steps/s per device and the scaling efficiency against one device."""
+    from airhockey_jax.experiment import ConditionConfig, RunConfig
+    from airhockey_jax.sweep import Runner
+
+    trials = 2
+    env, agent, auto_reset = apply_overrides(EnvConfig(), AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)),
+                                             overrides)
+    counts, n = [], 1
+    while n <= jax.device_count():
+        counts.append(n)
+        n *= 2
+    rows = []
+    for d in counts:
+        seeds = max(lanes_per_device // trials, 1) * d
+        run = RunConfig(n_seeds=seeds, n_episodes=trials * n_updates, chunk_episodes=trials * n_updates,
+                        auto_reset=auto_reset, n_devices=d, env=env, agent=agent,
+                        conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),))
+        runner = Runner(run)
+        state = runner.init(runner.keys, runner.conditions)
+        # called as the sweep calls it (jit re-places outputs whose sharding XLA chose differently)
+        t0 = time.perf_counter()
+        state, _ = runner.run_chunk(state, runner.conditions)
+        jax.block_until_ready(state)
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        state, m = runner.run_chunk(state, runner.conditions)
+        jax.block_until_ready(m)
+        dt = time.perf_counter() - t0
+        compile_s = first - dt  # the first call compiles and runs
+        steps = int(np.asarray(jax.device_get(m["length"])).sum())
+        row = {"devices": d, "lanes": seeds * trials, "agent_steps_per_s": steps / dt,
+               "agent_steps_per_s_per_device": steps / dt / d, "s_per_update": dt / n_updates, "compile_s": compile_s}
+        row["efficiency"] = row["agent_steps_per_s_per_device"] / (rows[0]["agent_steps_per_s_per_device"] if rows
+                                                                    else row["agent_steps_per_s_per_device"])
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
 # (name, config overrides, extra XLA flags): each lever on top of the previous ones unless noted.
 CB_ALL = "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
 _L0 = ["auto_reset=false", "env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1"]
@@ -355,7 +399,7 @@ def bench_levers(lanes: int, n_updates: int, n_neurons: int, only=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["env", "agent", "levers"])
+    ap.add_argument("mode", choices=["env", "agent", "levers", "scaling"])
     ap.add_argument("--lanes", type=int, nargs="+", default=None)
     ap.add_argument("--steps", type=int, default=50, help="control steps per lane (env mode)")
     ap.add_argument("--updates", type=int, default=3, help="updates timed (agent mode)")
@@ -364,6 +408,7 @@ def main(argv=None):
     ap.add_argument("--json", default=None)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env/agent config override")
     ap.add_argument("--only", type=int, nargs="+", default=None, help="levers mode: variant indices to run")
+    ap.add_argument("--lanes-per-device", type=int, default=160, help="scaling mode: trial lanes per device")
     args = ap.parse_args(argv)
     try:
         apply_overrides(EnvConfig(), AgentConfig(), args.set)  # bad keys fail here, before any compile
@@ -371,6 +416,8 @@ def main(argv=None):
         ap.error(str(e))
     if args.mode == "levers":
         return _main_levers(args)
+    if args.mode == "scaling":
+        return _main_scaling(args)
     gpu = jax.devices()[0].platform == "gpu"
     lanes = args.lanes or ([1, 160, 1024, 8192] if gpu else ([1, 16, 256] if args.mode == "env" else [2, 16, 160]))
     if any(n < 1 for n in lanes):
@@ -429,6 +476,22 @@ def _meta(args) -> dict:
     return {"mode": args.mode, "device": _device(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
             "jax": jax.__version__, "python": platform.python_version(), "steps_per_lane": args.steps,
             "overrides": args.set, "xla_flags": os.environ.get("XLA_FLAGS", "")}
+
+
+def _main_scaling(args):
+    if args.lanes_per_device < 2:
+        raise SystemExit("--lanes-per-device must be >= 2 (one seed runs 2 trial lanes)")
+    rows = bench_scaling(args.lanes_per_device, args.updates, args.neurons, args.set)
+    meta = _meta(args)
+    meta["visible_devices"] = jax.device_count()
+    print(f"\n# scaling over devices, {args.lanes_per_device} lanes per device, {args.neurons} neurons, on "
+          f"{jax.device_count()} x {meta['device']}, commit {meta['commit']}, {meta['date']}, jax {meta['jax']}")
+    print("| devices | lanes | agent steps/s | per device | efficiency vs 1 device | s per update | compile s |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['devices']} | {r['lanes']} | {r['agent_steps_per_s']:.4g} | {r['agent_steps_per_s_per_device']:.4g} | "
+              f"{r['efficiency']:.3f} | {r['s_per_update']:.4g} | {r['compile_s']:.3g} |")
+    _write_json(args.json, meta, rows)
 
 
 def _main_levers(args):

@@ -57,8 +57,8 @@ class Runner:
     """The compiled, lane-batched pieces of one run.
 
     Lanes are conditions x seeds flattened (lane c * n_seeds + s) and vmapped once; with several
-    devices the lane axis is sharded over a 1-D mesh (`NamedSharding`), so each device runs its
-    share of the lanes and XLA partitions the same program (issue 6).
+    devices the lane axis is sharded over a 1-D mesh (`NamedSharding`) and the training chunk is
+    a `shard_map` over it, so each device runs its share of the lanes independently (issue 6).
     """
 
     def __init__(self, run: RunConfig):
@@ -80,9 +80,16 @@ class Runner:
         trials = run.agent.readout.trials_per_update
         self.updates_per_chunk = run.chunk_episodes // trials
         init = lambda k, c: self.fns.init(jax.random.wrap_key_data(k), c)
-        self.init = jax.jit(jax.vmap(init))
+        lanes = NamedSharding(self.mesh, P("lanes"))
+        # the state is placed as the chunk returns it, so the second chunk reuses the first's program
+        self.init = jax.jit(jax.vmap(init), out_shardings=lanes)
         run_chunk = lambda st, c: self.fns.run(st, c, self.updates_per_chunk)
-        self.run_chunk = jax.jit(jax.vmap(run_chunk), donate_argnums=0)
+        # shard_map: each device runs the loop over its own lanes, with no collective inside it
+        # (the lanes are independent; under plain jit the auto-reset while_loop's predicate and
+        # its per-lane metric writes become cross-device operations at every control step)
+        local = jax.shard_map(jax.vmap(run_chunk), mesh=self.mesh, in_specs=(P("lanes"), P("lanes")),
+                              out_specs=P("lanes"), check_vma=False)
+        self.run_chunk = jax.jit(local, donate_argnums=0)
 
         def evaluate(state, cond, key):
             keys = jax.random.split(key, run.eval_episodes)
