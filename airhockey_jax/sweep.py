@@ -59,6 +59,7 @@ class Runner:
     Lanes are conditions x seeds flattened (lane c * n_seeds + s) and vmapped once; with several
     devices the lane axis is sharded over a 1-D mesh (`NamedSharding`) and the training chunk is
     a `shard_map` over it, so each device runs its share of the lanes independently (issue 6).
+    On one device the chunk is the plain vmapped program.
     """
 
     def __init__(self, run: RunConfig):
@@ -84,12 +85,15 @@ class Runner:
         # the state is placed as the chunk returns it, so the second chunk reuses the first's program
         self.init = jax.jit(jax.vmap(init), out_shardings=lanes)
         run_chunk = lambda st, c: self.fns.run(st, c, self.updates_per_chunk)
-        # shard_map: each device runs the loop over its own lanes, with no collective inside it
-        # (the lanes are independent; under plain jit the auto-reset while_loop's predicate and
-        # its per-lane metric writes become cross-device operations at every control step)
-        local = jax.shard_map(jax.vmap(run_chunk), mesh=self.mesh, in_specs=(P("lanes"), P("lanes")),
-                              out_specs=P("lanes"), check_vma=False)
-        self.run_chunk = jax.jit(local, donate_argnums=0)
+        # several devices: a shard_map, so each device runs the loop over its own lanes with no
+        # collective inside it (the lanes are independent; under plain jit the auto-reset
+        # while_loop's predicate and its per-lane metric writes would be cross-device operations
+        # at every control step). One device: the plain vmapped program.
+        chunk = jax.vmap(run_chunk)
+        if len(devices) > 1:
+            chunk = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"),
+                                  check_vma=False)
+        self.run_chunk = jax.jit(chunk, donate_argnums=0)
 
         def evaluate(state, cond, key):
             keys = jax.random.split(key, run.eval_episodes)
