@@ -282,17 +282,28 @@ def paper_estimate_s(row: dict) -> float:
     return row["s_per_update"] * PAPER_UPDATES + row["compile_s"]
 
 
-def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
-    """Trainer throughput: lanes = seeds x trials_per_update of one condition."""
-    from airhockey_jax.experiment import ConditionConfig, RunConfig, conditions_pytree
-    from airhockey_jax.train import make_train
+TRIALS = 2  # trials per update: a seed is 2 trial lanes
 
-    trials = 2
+
+def _bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw):
+    """The benchmarks' run: seeds x 2 trial lanes of the untrained agent on the lateral
+    [1.0, 1.5] m/s launch, one chunk of n_updates; `kw` sets further RunConfig fields."""
+    from airhockey_jax.experiment import ConditionConfig, RunConfig
+
     env, agent, auto_reset = apply_overrides(EnvConfig(), AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)),
                                              overrides)
-    run = RunConfig(n_seeds=max(lanes // trials, 1), n_episodes=2, chunk_episodes=2, auto_reset=auto_reset,
-                    conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),),
-                    env=env, agent=agent)
+    return RunConfig(n_seeds=max(lanes // TRIALS, 1), n_episodes=TRIALS * n_updates,
+                     chunk_episodes=TRIALS * n_updates, auto_reset=auto_reset, env=env, agent=agent,
+                     conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),),
+                     **kw)
+
+
+def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
+    """Trainer throughput: lanes = seeds x trials_per_update of one condition."""
+    from airhockey_jax.experiment import conditions_pytree
+    from airhockey_jax.train import make_train
+
+    run = _bench_run(lanes, n_updates, n_neurons, overrides)
     fns = make_train(run.train_config())
     cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
     keys = jax.random.split(jax.random.key(0), run.n_seeds)
@@ -315,22 +326,16 @@ def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrid
     """Issue 6: the sweep's own sharded program (`sweep.Runner`, lanes over a 1-D device mesh)
     on 1, 2, 4, ... of the visible devices with the same lanes per device; rows with agent
     steps/s per device and the scaling efficiency against one device."""
-    from airhockey_jax.experiment import ConditionConfig, RunConfig
     from airhockey_jax.sweep import Runner
 
-    trials = 2
-    env, agent, auto_reset = apply_overrides(EnvConfig(), AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)),
-                                             overrides)
     counts, n = [], 1
     while n <= jax.device_count():
         counts.append(n)
         n *= 2
     rows = []
     for d in counts:
-        seeds = max(lanes_per_device // trials, 1) * d
-        run = RunConfig(n_seeds=seeds, n_episodes=trials * n_updates, chunk_episodes=trials * n_updates,
-                        auto_reset=auto_reset, n_devices=d, env=env, agent=agent,
-                        conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),))
+        seeds_per_device = max(lanes_per_device // TRIALS, 1)  # whole seeds, so the lanes divide over d
+        run = _bench_run(seeds_per_device * TRIALS * d, n_updates, n_neurons, overrides, n_devices=d)
         runner = Runner(run)
         state = runner.init(runner.keys, runner.conditions)
         # called as the sweep calls it (jit re-places outputs whose sharding XLA chose differently)
@@ -344,7 +349,7 @@ def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrid
         dt = time.perf_counter() - t0
         compile_s = first - dt  # the first call compiles and runs
         steps = int(np.asarray(jax.device_get(m["length"])).sum())
-        row = {"devices": d, "lanes": seeds * trials, "agent_steps_per_s": steps / dt,
+        row = {"devices": d, "lanes": run.n_seeds * TRIALS, "agent_steps_per_s": steps / dt,
                "agent_steps_per_s_per_device": steps / dt / d, "s_per_update": dt / n_updates, "compile_s": compile_s}
         row["efficiency"] = row["agent_steps_per_s_per_device"] / (rows[0]["agent_steps_per_s_per_device"] if rows
                                                                     else row["agent_steps_per_s_per_device"])

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import gzip
 import json
 import os
 
@@ -41,10 +40,10 @@ def experiment_conditions(name: str) -> list:
 
 
 def load_run(run_dir: str):
-    """(RunConfig, final TrainState of every lane, metrics (C, S, E)) of a finished run."""
+    """(RunConfig, Runner, initial and final TrainState of every lane, metrics (C, S, E)) of a finished run."""
     import orbax.checkpoint as ocp
 
-    from airhockey_jax.sweep import Runner, _from_saveable, _to_saveable
+    from airhockey_jax.sweep import Runner, restore_checkpoint
 
     run = build_run_config(yaml.safe_load(open(os.path.join(run_dir, "config.yaml"))))
     runner = Runner(run)
@@ -54,11 +53,8 @@ def load_run(run_dir: str):
     n_chunks = run.n_episodes // run.chunk_episodes
     if step != n_chunks:
         raise ConfigError(f"{run_dir}: last checkpoint is chunk {step} of {n_chunks}; the run has not finished")
-    C, S, E = len(run.conditions), run.n_seeds, run.n_episodes
-    metrics = {k: np.zeros((C, S, E), dt) for k, dt in (("success", bool), ("ret", np.float32), ("length", np.int32))}
-    restored = manager.restore(step, args=ocp.args.StandardRestore({"state": _to_saveable(fresh, run), "metrics": metrics}))
-    state = _from_saveable(restored["state"], fresh)
-    return run, runner, fresh, state, {k: np.asarray(v) for k, v in restored["metrics"].items()}
+    state, metrics = restore_checkpoint(manager, step, fresh, run)
+    return run, runner, fresh, state, metrics
 
 
 def speed_profile(runner, state, lanes, n_episodes: int, key):
@@ -129,12 +125,7 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
     after = pick(runner.grid(runner.evaluate(state)))
     if wall_s is None:
         wall_s = json.load(open(os.path.join(run_dir, "summary.json")))["wall_s"]
-    summary = results.write_all(sub_run, out_dir, pick(metrics), before, after, wall_s=wall_s)
-    csv_path = os.path.join(out_dir, "episodes.csv")
-    with open(csv_path, "rb") as f, gzip.open(csv_path + ".gz.tmp", "wb", compresslevel=9) as g:
-        g.write(f.read())
-    os.replace(csv_path + ".gz.tmp", csv_path + ".gz")
-    os.remove(csv_path)
+    summary = results.write_all(sub_run, out_dir, pick(metrics), before, after, wall_s=wall_s, gzip_episodes=True)
     hi = max(c.speed_max_mps for c in sub_run.conditions)
     bins = np.round(np.arange(0.0, hi + 0.1 + 1e-9, 0.1), 2)
     key = jax.random.fold_in(jax.random.key(run.seed), 20_000_003)  # starts unseen in training and evaluation

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import gzip
 import io
 import json
 import os
@@ -120,10 +121,11 @@ def episodes_csv(names, metrics) -> str:
     return buf.getvalue()
 
 
-def atomic_write(path: str, text: str) -> None:
-    """Write via a temporary file and an atomic rename: a reader never sees half a file."""
+def atomic_write(path: str, text: str, compress: bool = False) -> None:
+    """Write via a temporary file and an atomic rename: a reader never sees half a file.
+    `compress`: gzip the text (the caller names the path `*.gz`)."""
     tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
+    with (gzip.open(tmp, "wt", compresslevel=9) if compress else open(tmp, "w")) as f:
         f.write(text)
     os.replace(tmp, path)
 
@@ -187,7 +189,7 @@ def plot_policy(names, before, after, dt_s, path):
     os.replace(tmp, path)
 
 
-def write_all(run, out_dir, metrics, before, after, wall_s, write=True) -> dict:
+def write_all(run, out_dir, metrics, before, after, wall_s, write=True, gzip_episodes=False) -> dict:
     names = [c.name for c in run.conditions]
     before_summ, before_traj = before
     after_summ, after_traj = after
@@ -211,7 +213,8 @@ def write_all(run, out_dir, metrics, before, after, wall_s, write=True) -> dict:
         return summary
     if summary["paper_comparison"]:
         atomic_write(os.path.join(out_dir, "paper_comparison.md"), paper_table(summary["paper_comparison"]))
-    atomic_write(os.path.join(out_dir, "episodes.csv"), episodes_csv(names, metrics))
+    episodes = "episodes.csv.gz" if gzip_episodes else "episodes.csv"
+    atomic_write(os.path.join(out_dir, episodes), episodes_csv(names, metrics), compress=gzip_episodes)
     atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
     panels = [c.panel or run.name for c in run.conditions]
     plot_learning_curves(names, panels, metrics["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))

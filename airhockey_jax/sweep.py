@@ -74,14 +74,14 @@ class Runner:
             raise ConfigError(f"{C} condition(s) x {S} seed(s) = {self.n_lanes} lanes do not divide over "
                               f"{len(devices)} devices; change n_seeds or set n_devices")
         self.mesh = Mesh(np.array(devices), ("lanes",))
-        place = lambda tree: jax.device_put(tree, NamedSharding(self.mesh, P("lanes")))
+        lanes = NamedSharding(self.mesh, P("lanes"))
+        place = lambda tree: jax.device_put(tree, lanes)
         conds = conditions_pytree(run)
         self.conditions = place(jax.tree.map(lambda x: jnp.repeat(x, S, axis=0), conds))
         self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
         trials = run.agent.readout.trials_per_update
         self.updates_per_chunk = run.chunk_episodes // trials
         init = lambda k, c: self.fns.init(jax.random.wrap_key_data(k), c)
-        lanes = NamedSharding(self.mesh, P("lanes"))
         # the state is placed as the chunk returns it, so the second chunk reuses the first's program
         self.init = jax.jit(jax.vmap(init), out_shardings=lanes)
         run_chunk = lambda st, c: self.fns.run(st, c, self.updates_per_chunk)
@@ -132,8 +132,7 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
     C, S = len(run.conditions), run.n_seeds
     trials = run.agent.readout.trials_per_update
     n_chunks = run.n_episodes // run.chunk_episodes
-    metrics = {k: np.zeros((C, S, run.n_episodes), dt) for k, dt in
-               (("success", bool), ("ret", np.float32), ("length", np.int32))}
+    metrics = empty_metrics(run)
 
     t0 = time.time()
     state = runner.init(runner.keys, runner.conditions)
@@ -148,10 +147,7 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
         if not os.path.exists(fp_path) or open(fp_path).read() != fingerprint:
             raise ConfigError(f"{out_dir} holds checkpoints of a different configuration; "
                               "choose another output directory (hydra.run.dir=...) or delete it")
-        target = {"state": _to_saveable(state, run), "metrics": metrics}
-        restored = manager.restore(latest, args=ocp.args.StandardRestore(target))
-        state = _from_saveable(restored["state"], state)
-        metrics = {k: np.asarray(v) for k, v in restored["metrics"].items()}
+        state, metrics = restore_checkpoint(manager, latest, state, run)
         start_chunk = latest
         log(f"resumed from checkpoint after {start_chunk * run.chunk_episodes} episodes")
     elif lead:
@@ -189,6 +185,21 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
             f"{c['final_success_iqr'][1]:.2f}), episodes to 90 %: {c['episodes_to_90pct']}, to 95 %: "
             f"{c['episodes_to_95pct']}; evaluation {ev['success_before']:.2f} -> {ev['success_after']:.2f}")
     return summary
+
+
+def empty_metrics(run: RunConfig) -> dict:
+    """The per-episode table, (conditions, seeds, episodes) per column, before any episode."""
+    shape = (len(run.conditions), run.n_seeds, run.n_episodes)
+    return {k: np.zeros(shape, dt) for k, dt in (("success", bool), ("ret", np.float32), ("length", np.int32))}
+
+
+def restore_checkpoint(manager, step: int, fresh, run: RunConfig):
+    """(state, metrics) of checkpoint `step`; `fresh` is the state `init` gives for `run`."""
+    import orbax.checkpoint as ocp
+
+    target = {"state": _to_saveable(fresh, run), "metrics": empty_metrics(run)}
+    restored = manager.restore(step, args=ocp.args.StandardRestore(target))
+    return _from_saveable(restored["state"], fresh), {k: np.asarray(v) for k, v in restored["metrics"].items()}
 
 
 def _to_saveable(state, run: RunConfig) -> dict:
