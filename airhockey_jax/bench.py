@@ -360,16 +360,19 @@ def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrid
 
 # (name, config overrides, extra XLA flags): each lever on top of the previous ones unless noted.
 CB_ALL = "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
-_L0 = ["auto_reset=false", "env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1"]
-_L3 = ["auto_reset=true", "env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20"]
+_L0 = ["auto_reset=false", "env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1", "env.table.mjx_ls_iterations=4"]
+_L3 = ["auto_reset=true", "env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20", "env.table.mjx_ls_iterations=4"]
+_L7 = _L3[:3] + ["env.table.mjx_ls_iterations=1"]
 LEVERS = (
     ("fixed schedule, solver 2 iterations, reservoir loop rolled (session 1)", _L0, ""),
     ("+ auto-reset", ["auto_reset=true"] + _L0[1:], ""),
-    ("+ solver 1 iteration", _L3[:2] + ["agent.reservoir.scan_unroll=1"], ""),
+    ("+ solver 1 iteration", _L3[:2] + ["agent.reservoir.scan_unroll=1", "env.table.mjx_ls_iterations=4"], ""),
     ("+ reservoir unrolled x20", _L3, ""),
     ("+ substeps unrolled x2", _L3 + ["env.substep_unroll=2"], ""),
     ("+ command buffers incl. WHILE/CONDITIONAL (no substep unroll)", _L3, CB_ALL),
     ("command buffers off (no substep unroll)", _L3, "--xla_gpu_enable_command_buffer="),
+    ("+ MJX linesearch 1 iteration (no substep unroll)", _L7, ""),
+    ("+ MJX linesearch 1 iteration and substeps unrolled x4", _L7 + ["env.substep_unroll=4"], ""),
 )
 
 

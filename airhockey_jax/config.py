@@ -48,12 +48,15 @@ class TableConfig:
     mallet_solimp: Tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
     timestep_s: float = 0.001
     solver_iterations: int = 1  # Newton; 1 skips MJX's solver while_loop (1.36x, experiments/benchmarks/levers.md)
-    solver_ls_iterations: int = 4
+    solver_ls_iterations: int = 4  # the model's linesearch cap, as plain MuJoCo runs it
+    mjx_ls_iterations: int = 1  # MJX's linesearch cap: same MJX physics as 4 here (tests/test_table.py), fewer loops per substep
 
     def validate(self) -> None:
         _check(self.puck_radius_m > 0 and self.mallet_radius_m > 0, "radii must be positive")
         _check(0 < self.goal_half_width_m < self.half_width_m, "goal mouth must fit the end rim")
         _check(self.timestep_s > 0, "timestep_s must be positive")
+        _check(self.solver_iterations >= 1 and self.solver_ls_iterations >= 1 and self.mjx_ls_iterations >= 1,
+               "solver_iterations, solver_ls_iterations and mjx_ls_iterations must be >= 1")
         _check(self.rim_condim in (1, 3), "rim_condim must be 1 or 3")
 
 

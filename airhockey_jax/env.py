@@ -95,7 +95,8 @@ class AirHockeyEnv:
         cfg.validate()
         self.cfg = cfg
         self.mj_model = make_model(cfg)
-        self.mjx_model = mjx.put_model(self.mj_model)
+        mx = mjx.put_model(self.mj_model)  # MJX runs its own linesearch cap (TableConfig.mjx_ls_iterations)
+        self.mjx_model = mx.replace(opt=mx.opt.replace(ls_iterations=cfg.table.mjx_ls_iterations))
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
         q0 = self.home_q if cfg.arm.initial_joint_pos_rad is None else np.asarray(cfg.arm.initial_joint_pos_rad)
         d = mujoco.MjData(self.mj_model)  # initial kinematics and mass matrix from plain MuJoCo

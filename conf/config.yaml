@@ -55,6 +55,7 @@ env:
     timestep_s: 0.001
     solver_iterations: 1
     solver_ls_iterations: 4
+    mjx_ls_iterations: 1
   arm:
     link_lengths_m: [0.55, 0.44, 0.44]
     link_masses_kg: [3.0, 2.0, 2.0]

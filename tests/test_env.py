@@ -100,6 +100,24 @@ def test_scripted_policy_hits_stationary_puck(env, env_cfg):
     assert not runs["valid"][0, step + 1:].any()
 
 
+def test_mjx_linesearch_cap_leaves_the_episodes_unchanged(env, env_cfg, moving_runs):
+    """The default MJX linesearch cap of 1 iteration (speed only) gives the episodes of the
+    model's cap of 4: timed strokes that hit the moving puck, mallet contact included."""
+    import dataclasses
+
+    assert env_cfg.table.mjx_ls_iterations == 1 and env.mjx_model.opt.ls_iterations == 1
+    cfg4 = dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, mjx_ls_iterations=4))
+    env4 = AirHockeyEnv(cfg4)
+    assert env4.mjx_model.opt.ls_iterations == 4
+    task = make_task(env_cfg, x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
+    timed4 = jax.device_get(_episodes(env4, task, _timed_forward(0.36), jax.random.split(jax.random.key(3), 6)))
+    timed = moving_runs[0]
+    assert np.asarray(timed["success"]).any(-1).all()
+    np.testing.assert_array_equal(timed4["valid"], timed["valid"])
+    np.testing.assert_array_equal(timed4["success"], timed["success"])
+    np.testing.assert_allclose(timed4["obs"], timed["obs"], atol=1e-4)
+
+
 def _full_strokes_qd(env):
     """Joint angles and velocities over two full home <-> forward strokes from rest."""
     _, state = env.reset_to(jnp.array([1.0, 0.3]), jnp.zeros(2))

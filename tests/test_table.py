@@ -24,8 +24,12 @@ def _mujoco_run(model, qpos, qvel, n):
     return np.array(out)
 
 
-def _mjx_run(model, qpos, qvel, n):
+def _mjx_run(model, qpos, qvel, n, ls_iterations=None):
+    """MJX from the same model; `ls_iterations` replaces MJX's linesearch cap (the env's
+    `TableConfig.mjx_ls_iterations`) while plain MuJoCo keeps the model's."""
     mx = mjx.put_model(model)
+    if ls_iterations is not None:
+        mx = mx.replace(opt=mx.opt.replace(ls_iterations=ls_iterations))
     d = mjx.make_data(mx).replace(qpos=jnp.asarray(qpos, jnp.float32), qvel=jnp.asarray(qvel, jnp.float32))
 
     def f(d, _):
@@ -53,11 +57,15 @@ def _bounce_ratio(traj, axis):
     return -v[i + 30] / v[i - 20] / np.exp(-0.5 * 0.050), i
 
 
-def test_mjx_matches_mujoco_with_rim_bounce(env_cfg):
+@pytest.mark.parametrize("mjx_ls", [None, 1])
+def test_mjx_matches_mujoco_with_rim_bounce(env_cfg, mjx_ls):
+    """MJX against plain MuJoCo (its linesearch cap 4) through a rim bounce; also with MJX's
+    linesearch capped at 1 iteration, the env's default (`TableConfig.mjx_ls_iterations`)."""
     model = make_model(env_cfg)
+    assert model.opt.ls_iterations == 4
     qpos, qvel = _puck_state(0.3, 0.2, 0.4, 1.2)
     a = _mujoco_run(model, qpos, qvel, 600)
-    b = _mjx_run(model, qpos, qvel, 600)
+    b = _mjx_run(model, qpos, qvel, 600, mjx_ls)
     assert np.max(a[:, 4]) > 0 > np.min(a[:, 4]), "trajectory must include a rim bounce"
     np.testing.assert_allclose(b[:, :2], a[:, :2], atol=2e-4)
     np.testing.assert_allclose(b[:, 3:5], a[:, 3:5], atol=5e-3)
