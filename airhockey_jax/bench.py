@@ -432,7 +432,7 @@ def main(argv=None):
         ap.error("--lanes must be positive")
     if args.mode == "agent":  # an agent lane is one trial; a seed runs its update's 2 trials side by side
         lanes = [max(n // 2, 1) * 2 for n in lanes]
-    cfg = EnvConfig()
+    cfg = apply_overrides(EnvConfig(), AgentConfig(), args.set)[0]  # env mode: the --set env keys
     rows = []
     for n in lanes:
         row = {"lanes": n}
