@@ -36,7 +36,11 @@ def experiment_conditions(name: str) -> list:
     if not os.path.exists(path):
         known = sorted(f[:-5] for f in os.listdir(CONF_DIR) if f.endswith(".yaml"))
         raise ConfigError(f"unknown experiment {name!r}; known: {known}")
-    return [c["name"] for c in yaml.safe_load(open(path))["conditions"]]
+    from hydra import compose, initialize_config_dir  # follows an experiment's `defaults` list
+
+    with initialize_config_dir(config_dir=os.path.abspath(os.path.dirname(CONF_DIR)), version_base=None):
+        cfg = compose(config_name="config", overrides=[f"+experiment={name}"])
+    return [c["name"] for c in cfg.conditions]
 
 
 def load_run(run_dir: str):

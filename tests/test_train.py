@@ -258,7 +258,7 @@ def test_config_yaml_mirrors_the_dataclasses():
     assert to_dict(build_run_config(data)) == to_dict(RunConfig())
 
 
-@pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper"])
+@pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped"])
 def test_experiments_compose_and_validate(name):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -269,7 +269,10 @@ def test_experiments_compose_and_validate(name):
     assert run.name == name
     if name != "smoke":
         assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
-        assert len(run.conditions) == (8 if name == "paper" else 4)
+        assert len(run.conditions) == (8 if name.startswith("paper") else 4)
+        damped = name == "paper_damped"  # the one experiment that departs from Eq. 1
+        assert run.agent.readout.mean_direction_damping == (0.98 if damped else 0.0)
+        assert run.agent.readout.learning_rate == (5e-6 if damped else RunConfig().agent.readout.learning_rate)
 
 
 def test_cli_rejects_unknown_experiment_and_bad_values():
