@@ -56,7 +56,8 @@ class TableConfig:
         _check(0 < self.goal_half_width_m < self.half_width_m, "goal mouth must fit the end rim")
         _check(self.timestep_s > 0, "timestep_s must be positive")
         _check(self.solver_iterations >= 1 and self.solver_ls_iterations >= 1 and self.mjx_ls_iterations >= 1,
-               "solver_iterations, solver_ls_iterations and mjx_ls_iterations must be >= 1")
+               "solver_iterations, solver_ls_iterations and mjx_ls_iterations must be >= 1, got "
+               f"{self.solver_iterations}, {self.solver_ls_iterations}, {self.mjx_ls_iterations}")
         _check(self.rim_condim in (1, 3), "rim_condim must be 1 or 3")
 
 

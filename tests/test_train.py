@@ -237,6 +237,7 @@ def test_nan_blow_up_is_reported_and_not_written(tmp_path):
         ({"conditions": [{"name": "bad", "speed_min_mps": 2.0, "speed_max_mps": 1.0}]}, "min > max"),
         ({"conditions": [{"name": "off", "x_m": 2.6}]}, "outside the table"),
         ({"env": {"time_limit_s": -1.0}}, "time_limit_s"),
+        ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),
     ],
 )
 def test_bad_configs_rejected(patch, match):
