@@ -248,6 +248,8 @@ class ReadoutConfig:
     # 0: Eq. 1 as printed. In [0, 1): a departure, a preconditioner (see readout.damp_mean_direction)
     # that takes this fraction of the update along the direction of the mean filtered counts away
     mean_direction_damping: float = 0.0
+    # 0: Eq. 1's constant step. > 0: update k (from 0) uses learning_rate x min(1, (k + 1) / warmup_updates)
+    warmup_updates: int = 0
 
     def validate(self) -> None:
         _check(self.n_actions == 2, "readout.n_actions must be 2 (home, forward)")
@@ -258,6 +260,7 @@ class ReadoutConfig:
         _check(self.optimizer in ("sgd", "adam"), f"readout.optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
         _check(self.init_std >= 0, "readout.init_std must be >= 0")
         _check(0 <= self.baseline_rate <= 1, f"readout.baseline_rate must be in [0, 1], got {self.baseline_rate}")
+        _check(self.warmup_updates >= 0, f"readout.warmup_updates must be >= 0, got {self.warmup_updates}")
         _check(0 <= self.mean_direction_damping < 1,
                f"readout.mean_direction_damping must be in [0, 1), got {self.mean_direction_damping}")
 

@@ -64,7 +64,15 @@ def damp_mean_direction(G: jnp.ndarray, s_sum: jnp.ndarray, damping: float) -> j
     return G - damping * u[:, None] * (u @ G)[None, :]
 
 
+def learning_rate(cfg: ReadoutConfig):
+    """The step size: Eq. 1's constant, or a linear warm-up over `warmup_updates` (update k from 0
+    uses learning_rate x min(1, (k + 1) / warmup_updates))."""
+    if cfg.warmup_updates == 0:
+        return cfg.learning_rate
+    return lambda count: cfg.learning_rate * jnp.minimum(1.0, (count + 1) / cfg.warmup_updates)
+
+
 def make_optimizer(cfg: ReadoutConfig) -> optax.GradientTransformation:
     if cfg.optimizer == "adam":
-        return optax.adam(cfg.learning_rate)
-    return optax.sgd(cfg.learning_rate)
+        return optax.adam(learning_rate(cfg))
+    return optax.sgd(learning_rate(cfg))

@@ -126,3 +126,4 @@ agent:
     optimizer: sgd
     baseline_rate: 0.0
     mean_direction_damping: 0.0
+    warmup_updates: 0

@@ -98,10 +98,10 @@ def test_mean_direction_damping_is_a_projection():
     np.testing.assert_allclose(out, 0.1 * np.outer(u, [1.0, -1.0]), rtol=1e-5)  # along u: scaled by 1 - c
 
 
-@pytest.mark.parametrize("baseline_rate, damping", [(0.0, 0.0), (0.5, 0.0), (0.5, 0.9)])
-def test_update_is_sgd_on_the_two_trials(baseline_rate, damping):
+@pytest.mark.parametrize("baseline_rate, damping, warmup", [(0.0, 0.0, 0), (0.5, 0.0, 0), (0.5, 0.9, 0), (0.0, 0.9, 4)])
+def test_update_is_sgd_on_the_two_trials(baseline_rate, damping, warmup):
     run = _with_baseline(tiny_run(), baseline_rate)
-    readout = dataclasses.replace(run.agent.readout, mean_direction_damping=damping)
+    readout = dataclasses.replace(run.agent.readout, mean_direction_damping=damping, warmup_updates=warmup)
     run = dataclasses.replace(run, agent=dataclasses.replace(run.agent, readout=readout))
     fns = make_train(run.train_config())
     cond = _cond(conditions_pytree(run), 1)
@@ -118,9 +118,22 @@ def test_update_is_sgd_on_the_two_trials(baseline_rate, damping):
         rets.append(float(summ["ret"]))
     u = s_tot / np.linalg.norm(s_tot)
     g = g - damping * np.outer(u, u @ g)
-    lr = run.agent.readout.learning_rate
+    lr = run.agent.readout.learning_rate / (warmup if warmup else 1)  # the first update of a warm-up: 1 / warmup
     np.testing.assert_allclose(np.asarray(s1.weights), np.asarray(s0.weights) - lr * g, rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(float(s1.baseline), -1.5 + baseline_rate * (np.mean(rets) + 1.5), rtol=1e-5)
+
+
+def test_warmup_ramps_the_step_linearly():
+    """readout.warmup_updates = 4: updates 0..5 step by lr x 1/4, 2/4, 3/4, 1, 1, 1."""
+    cfg = dataclasses.replace(ReadoutConfig(), learning_rate=0.1, warmup_updates=4)
+    opt = ro.make_optimizer(cfg)
+    w, state, steps = jnp.zeros(3), opt.init(jnp.zeros(3)), []
+    for _ in range(6):
+        upd, state = opt.update(jnp.ones(3), state, w)  # optax descends: the step is -lr x grad
+        steps.append(-float(upd[0]))
+    np.testing.assert_allclose(steps, 0.1 * np.array([0.25, 0.5, 0.75, 1.0, 1.0, 1.0]), rtol=1e-6)
+    plain = ro.make_optimizer(ReadoutConfig())  # warmup_updates = 0: Eq. 1's constant step from the first update
+    assert float(plain.update(jnp.ones(3), plain.init(w), w)[0][0]) == pytest.approx(-ReadoutConfig().learning_rate)
 
 
 def test_auto_reset_gives_the_fixed_schedule_results():
@@ -238,6 +251,7 @@ def test_nan_blow_up_is_reported_and_not_written(tmp_path):
         ({"conditions": [{"name": "off", "x_m": 2.6}]}, "outside the table"),
         ({"env": {"time_limit_s": -1.0}}, "time_limit_s"),
         ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),
+        ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
     ],
 )
 def test_bad_configs_rejected(patch, match):
