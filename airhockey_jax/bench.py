@@ -419,7 +419,7 @@ def main(argv=None):
     ap.add_argument("--lanes-per-device", type=int, default=160, help="scaling mode: trial lanes per device")
     args = ap.parse_args(argv)
     try:
-        apply_overrides(EnvConfig(), AgentConfig(), args.set)  # bad keys fail here, before any compile
+        env_cfg = apply_overrides(EnvConfig(), AgentConfig(), args.set)[0]  # bad keys fail here, before any compile
     except ConfigError as e:
         ap.error(str(e))
     if args.mode == "levers":
@@ -431,16 +431,15 @@ def main(argv=None):
     if any(n < 1 for n in lanes):
         ap.error("--lanes must be positive")
     if args.mode == "agent":  # an agent lane is one trial; a seed runs its update's 2 trials side by side
-        lanes = [max(n // 2, 1) * 2 for n in lanes]
-    cfg = apply_overrides(EnvConfig(), AgentConfig(), args.set)[0]  # env mode: the --set env keys
+        lanes = [max(n // TRIALS, 1) * TRIALS for n in lanes]
     rows = []
     for n in lanes:
         row = {"lanes": n}
         if args.mode == "env":
-            row["mjx_steps_per_s"], row["compile_s"] = bench_mjx_env(n, args.steps, cfg)
+            row["mjx_steps_per_s"], row["compile_s"] = bench_mjx_env(n, args.steps, env_cfg)  # with the --set env keys
             if args.baselines:
-                row["mujoco_rollout_steps_per_s"] = bench_mujoco_rollout(n, args.steps, cfg)
-                row["python_loop_steps_per_s"], row["python_loop_capped"] = bench_python_loop(n, args.steps, cfg)
+                row["mujoco_rollout_steps_per_s"] = bench_mujoco_rollout(n, args.steps, env_cfg)
+                row["python_loop_steps_per_s"], row["python_loop_capped"] = bench_python_loop(n, args.steps, env_cfg)
         else:
             row["agent_steps_per_s"], row["compile_s"], row["s_per_update"] = bench_agent(n, args.updates, args.neurons, args.set)
         rows.append(row)

@@ -29,7 +29,7 @@ from mujoco import mjx
 from airhockey_jax import arm as arm_lib
 from airhockey_jax import primitives
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig, table_bounds_robot
-from airhockey_jax.table import make_model
+from airhockey_jax.table import make_model, put_mjx_model
 
 N_OBS = 6  # (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame
 
@@ -95,8 +95,7 @@ class AirHockeyEnv:
         cfg.validate()
         self.cfg = cfg
         self.mj_model = make_model(cfg)
-        mx = mjx.put_model(self.mj_model)  # MJX runs its own linesearch cap (TableConfig.mjx_ls_iterations)
-        self.mjx_model = mx.replace(opt=mx.opt.replace(ls_iterations=cfg.table.mjx_ls_iterations))
+        self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations)
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
         q0 = self.home_q if cfg.arm.initial_joint_pos_rad is None else np.asarray(cfg.arm.initial_joint_pos_rad)
         d = mujoco.MjData(self.mj_model)  # initial kinematics and mass matrix from plain MuJoCo

@@ -30,6 +30,7 @@ from __future__ import annotations
 import functools
 
 import mujoco
+from mujoco import mjx
 
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig
 
@@ -126,6 +127,13 @@ def make_mjcf(cfg: EnvConfig) -> str:
   </actuator>
 </mujoco>
 """
+
+
+def put_mjx_model(model: mujoco.MjModel, ls_iterations: int | None = None):
+    """The MJX model of `model`; `ls_iterations` replaces MJX's line-search cap
+    (`TableConfig.mjx_ls_iterations`) while plain MuJoCo keeps the model's own."""
+    mx = mjx.put_model(model)
+    return mx if ls_iterations is None else mx.replace(opt=mx.opt.replace(ls_iterations=ls_iterations))
 
 
 @functools.lru_cache(maxsize=8)

@@ -8,7 +8,7 @@ import pytest
 from mujoco import mjx
 
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M
-from airhockey_jax.table import make_model
+from airhockey_jax.table import make_model, put_mjx_model
 
 Q_HOME = [-1.1609919, 1.3135552, 1.3135552]
 
@@ -25,11 +25,8 @@ def _mujoco_run(model, qpos, qvel, n):
 
 
 def _mjx_run(model, qpos, qvel, n, ls_iterations=None):
-    """MJX from the same model; `ls_iterations` replaces MJX's linesearch cap (the env's
-    `TableConfig.mjx_ls_iterations`) while plain MuJoCo keeps the model's."""
-    mx = mjx.put_model(model)
-    if ls_iterations is not None:
-        mx = mx.replace(opt=mx.opt.replace(ls_iterations=ls_iterations))
+    """MJX from the same model, built as the env builds it (`table.put_mjx_model`)."""
+    mx = put_mjx_model(model, ls_iterations)
     d = mjx.make_data(mx).replace(qpos=jnp.asarray(qpos, jnp.float32), qvel=jnp.asarray(qvel, jnp.float32))
 
     def f(d, _):
