@@ -16,14 +16,40 @@ import jax
 import jax.numpy as jnp
 
 from airhockey_jax import encoder as enc
-from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig
+from airhockey_jax import readout as ro
+from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig
 from airhockey_jax.env import make_task
 from airhockey_jax.train import Condition, TrainConfig
 
 
 @dataclasses.dataclass(frozen=True)
+class ReadoutOverrides:
+    """A condition's own learning-rule settings; None keeps the run's `agent.readout` value.
+    These are the fields a lane may vary (`readout.RuleParams`); the rest fix the program."""
+
+    learning_rate: Optional[float] = None
+    mean_direction_damping: Optional[float] = None
+    warmup_updates: Optional[int] = None
+    baseline_rate: Optional[float] = None
+
+    def merged(self, other: "ReadoutOverrides") -> "ReadoutOverrides":
+        """These overrides with `other`'s set fields on top."""
+        return dataclasses.replace(self, **{k: v for k, v in dataclasses.asdict(other).items() if v is not None})
+
+
+@dataclasses.dataclass(frozen=True)
+class ReadoutVariant:
+    """A learner variant: every condition of the run is run once per variant, as its own lanes of
+    the same program, named `<condition>@<variant>`."""
+
+    name: str = "default"
+    readout: ReadoutOverrides = ReadoutOverrides()
+
+
+@dataclasses.dataclass(frozen=True)
 class ConditionConfig:
-    """A puck start distribution (robot frame); see `env.TaskParams`."""
+    """A puck start distribution (robot frame; see `env.TaskParams`) and, optionally, the
+    condition's own learning-rule settings."""
 
     name: str = "stationary"
     x_m: float = 1.0
@@ -33,6 +59,7 @@ class ConditionConfig:
     speed_max_mps: float = 0.0
     heading_deg: float = -90.0  # launch direction, 0 = +x (away from the robot), -90 = toward -y
     panel: str = ""  # Fig. 2c panel this condition is drawn in ("" = the run's name)
+    readout: ReadoutOverrides = ReadoutOverrides()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,10 +86,23 @@ class RunConfig:
     eval_episodes: int = 4  # per condition and seed, before and after training
     auto_reset: bool = True  # a seed starts its next update as soon as its trials end (same results, faster)
     conditions: Tuple[ConditionConfig, ...] = (ConditionConfig(),)
+    # non-empty: the conditions are replaced by conditions x variants (variant-major), each named
+    # `<condition>@<variant>`, and this is emptied: a saved config lists the expanded conditions
+    readout_variants: Tuple[ReadoutVariant, ...] = ()
     n_devices: int = 0  # devices to shard the lanes over; 0 = all visible (results do not depend on it)
     distributed: DistributedConfig = DistributedConfig()
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()
+
+    def __post_init__(self):
+        if self.readout_variants:
+            names = [v.name for v in self.readout_variants]
+            if len(set(names)) != len(names) or any(not n or "@" in n for n in names):
+                raise ConfigError(f"readout_variants need unique, non-empty names without '@', got {names}")
+            expanded = tuple(dataclasses.replace(c, name=f"{c.name}@{v.name}", readout=c.readout.merged(v.readout))
+                             for v in self.readout_variants for c in self.conditions)
+            object.__setattr__(self, "conditions", expanded)
+            object.__setattr__(self, "readout_variants", ())
 
     def train_config(self) -> TrainConfig:
         return TrainConfig(env=self.env, agent=self.agent, n_episodes=self.n_episodes, auto_reset=self.auto_reset)
@@ -85,6 +125,7 @@ class RunConfig:
             raise ConfigError(f"condition names must be unique, got {names}")
         for c in self.conditions:
             task_of(self, c)
+            readout_of(self, c)
 
 
 def task_of(run: RunConfig, c: ConditionConfig):
@@ -95,9 +136,21 @@ def task_of(run: RunConfig, c: ConditionConfig):
         raise ConfigError(f"condition {c.name!r}: {e}") from None
 
 
+def readout_of(run: RunConfig, c: ConditionConfig) -> ReadoutConfig:
+    """The run's readout config with the condition's overrides, validated."""
+    cfg = dataclasses.replace(run.agent.readout,
+                              **{k: v for k, v in dataclasses.asdict(c.readout).items() if v is not None})
+    try:
+        cfg.validate()
+    except ConfigError as e:
+        raise ConfigError(f"condition {c.name!r}: {e}") from None
+    return cfg
+
+
 def conditions_pytree(run: RunConfig) -> Condition:
     """All conditions stacked along a leading axis (for vmap)."""
-    conds = [Condition(task=task_of(run, c), encoder=enc.make_params(run.agent.encoder, run.env.table, c.speed_max_mps))
+    conds = [Condition(task=task_of(run, c), encoder=enc.make_params(run.agent.encoder, run.env.table, c.speed_max_mps),
+                       rule=ro.rule_params(readout_of(run, c)))
              for c in run.conditions]
     return jax.tree.map(lambda *xs: jnp.stack(xs), *conds)
 

@@ -12,6 +12,7 @@ Eq. 1's update is Delta w = -alpha G: G is the "gradient" handed to optax (plain
 
 from __future__ import annotations
 
+import chex
 import jax
 import jax.numpy as jnp
 import optax
@@ -64,15 +65,33 @@ def damp_mean_direction(G: jnp.ndarray, s_sum: jnp.ndarray, damping: float) -> j
     return G - damping * u[:, None] * (u @ G)[None, :]
 
 
-def learning_rate(cfg: ReadoutConfig):
-    """The step size: Eq. 1's constant, or a linear warm-up over `warmup_updates` (update k from 0
-    uses learning_rate x min(1, (k + 1) / warmup_updates))."""
-    if cfg.warmup_updates == 0:
-        return cfg.learning_rate
-    return lambda count: cfg.learning_rate * jnp.minimum(1.0, (count + 1) / cfg.warmup_updates)
+@chex.dataclass
+class RuleParams:
+    """The learning rule's per-lane settings (a pytree, so one program can vmap over learner
+    variants): the ReadoutConfig fields of the same names, as arrays."""
+
+    learning_rate: jnp.ndarray  # () alpha of Eq. 1
+    mean_direction_damping: jnp.ndarray  # () c of damp_mean_direction (0 = Eq. 1)
+    warmup_updates: jnp.ndarray  # () float; 0 = Eq. 1's constant step
+    baseline_rate: jnp.ndarray  # () 0 = Eq. 1 (no reward baseline)
+
+
+def rule_params(cfg: ReadoutConfig) -> RuleParams:
+    f = lambda x: jnp.asarray(x, jnp.float32)
+    return RuleParams(learning_rate=f(cfg.learning_rate), mean_direction_damping=f(cfg.mean_direction_damping),
+                      warmup_updates=f(cfg.warmup_updates), baseline_rate=f(cfg.baseline_rate))
+
+
+def step_size(rule: RuleParams, updates_done) -> jnp.ndarray:
+    """The step size of update k = updates_done (from 0): Eq. 1's constant alpha, or with a linear
+    warm-up over N = warmup_updates updates alpha x min(1, (k + 1) / N)."""
+    n = rule.warmup_updates
+    ramp = jnp.minimum(1.0, (updates_done + 1) / jnp.maximum(n, 1.0))
+    return rule.learning_rate * jnp.where(n > 0, ramp, 1.0)
 
 
 def make_optimizer(cfg: ReadoutConfig) -> optax.GradientTransformation:
+    """The update direction at unit step size (plain SGD is Eq. 1; `step_size` scales it)."""
     if cfg.optimizer == "adam":
-        return optax.adam(learning_rate(cfg))
-    return optax.sgd(learning_rate(cfg))
+        return optax.adam(1.0)
+    return optax.sgd(1.0)

@@ -2,9 +2,12 @@
 
     python -m airhockey_jax.report RUN_DIR --experiment task_generalization --out experiments/task_generalization
 
+    python -m airhockey_jax.report RUN_DIR --experiment encoding_range --variant damped --out ...
+
 RUN_DIR is a sweep's output directory (its `config.yaml` and last checkpoint); the experiment's
 conditions are those of `conf/experiment/<experiment>.yaml`, looked up by name in the run (the
-`paper` experiment runs both of the paper's experiments as one program). Writes into --out,
+`paper` experiment runs both of the paper's experiments as one program); with --variant, those
+of one readout variant of the run (`<name>@<variant>`, reported under the plain names). Writes into --out,
 atomically: `summary.json` and `paper_comparison.md` for those conditions, `episodes.csv.gz`, the
 Fig. 2c learning curves, Fig. 2a/b before and after training (the run's own evaluation keys), and
 `speed_profile.md`/`.json`: success after training by puck speed, with the policy sampled (as
@@ -25,7 +28,7 @@ import yaml
 
 from airhockey_jax import results
 from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import build_run_config
+from airhockey_jax.experiment import build_run_config, readout_of, to_dict
 
 CONF_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "conf", "experiment")
 GREEDY_GAIN = 1e4  # readout logits x this: the softmax becomes the argmax of the readout
@@ -108,28 +111,42 @@ def write_speed_profile(names, seeds, profile, bins_mps, out_dir):
     return "\n".join(lines)
 
 
-def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, profile_episodes: int = 32, log=print):
-    """Write the report of conditions `names` of the finished run in run_dir into out_dir."""
+def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, profile_episodes: int = 32, log=print,
+           variant=None):
+    """Write the report of conditions `names` of the finished run in run_dir into out_dir.
+
+    `variant`: the run's readout variant to report; its conditions `<name>@<variant>` are
+    reported under their plain names (so the paper's figures line up with them)."""
     if not os.path.exists(os.path.join(run_dir, "config.yaml")):
         raise ConfigError(f"{run_dir} has no config.yaml: not a sweep output directory")
     if profile_episodes < 1:
         raise ConfigError(f"profile_episodes must be >= 1, got {profile_episodes}")
     run, runner, fresh, state, metrics = load_run(run_dir)
     have = [c.name for c in run.conditions]
-    missing = [n for n in names if n not in have]
+    wanted = [f"{n}@{variant}" if variant else n for n in names]
+    missing = [n for n in wanted if n not in have]
     if missing:
         raise ConfigError(f"the run in {run_dir} has no condition(s) {missing}; it has {have}")
     os.makedirs(out_dir, exist_ok=True)
-    idx = [have.index(n) for n in names]
+    idx = [have.index(n) for n in wanted]
     S = run.n_seeds
     lanes = np.concatenate([np.arange(c * S, (c + 1) * S) for c in idx])
-    sub_run = dataclasses.replace(run, conditions=tuple(run.conditions[c] for c in idx), name=name)
+    sub_run = dataclasses.replace(run, name=name, conditions=tuple(
+        dataclasses.replace(run.conditions[c], name=n) for c, n in zip(idx, names)))
     pick = lambda tree: jax.tree.map(lambda x: x[np.asarray(idx)], tree)
-    before = pick(runner.grid(runner.evaluate(fresh)))  # the run's own evaluation keys
-    after = pick(runner.grid(runner.evaluate(state)))
+    lane_pick = lambda tree: jax.tree.map(lambda x: x[lanes], tree)
+
+    def evaluate(st):  # only these lanes, with the run's own evaluation keys
+        out = jax.device_get(runner.evaluate_lanes(lane_pick(st), lane_pick(runner.conditions)))
+        return jax.tree.map(lambda x: np.asarray(x).reshape(len(idx), S, *np.shape(x)[1:]), out)
+
+    before, after = evaluate(fresh), evaluate(state)
     if wall_s is None:
         wall_s = json.load(open(os.path.join(run_dir, "summary.json")))["wall_s"]
-    summary = results.write_all(sub_run, out_dir, pick(metrics), before, after, wall_s=wall_s, gzip_episodes=True)
+    rules = {n: to_dict(readout_of(run, run.conditions[c])) for c, n in zip(idx, names)}
+    extra = {"run_dir": os.path.normpath(run_dir), "variant": variant, "readout": rules}
+    summary = results.write_all(sub_run, out_dir, pick(metrics), before, after, wall_s=wall_s, gzip_episodes=True,
+                                extra=extra)
     hi = max(c.speed_max_mps for c in sub_run.conditions)
     bins = np.round(np.arange(0.0, hi + 0.1 + 1e-9, 0.1), 2)
     key = jax.random.fold_in(jax.random.key(run.seed), 20_000_003)  # starts unseen in training and evaluation
@@ -145,6 +162,7 @@ def main(argv=None):
     which = ap.add_mutually_exclusive_group(required=True)
     which.add_argument("--experiment", help="report the conditions of conf/experiment/<name>.yaml")
     which.add_argument("--conditions", nargs="+", help="report these conditions of the run")
+    ap.add_argument("--variant", help="report this readout variant of the run (conditions <name>@<variant>)")
     ap.add_argument("--out", required=True)
     ap.add_argument("--wall-s", type=float, default=None, help="the run's wall time, if it was resumed")
     ap.add_argument("--profile-episodes", type=int, default=32,
@@ -152,7 +170,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     try:
         names = experiment_conditions(args.experiment) if args.experiment else args.conditions
-        report(args.run_dir, names, args.out, args.experiment or "report", args.wall_s, args.profile_episodes)
+        report(args.run_dir, names, args.out, args.experiment or "report", args.wall_s, args.profile_episodes,
+               variant=args.variant)
     except ConfigError as e:
         ap.error(str(e))
 

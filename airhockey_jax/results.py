@@ -189,7 +189,8 @@ def plot_policy(names, before, after, dt_s, path):
     os.replace(tmp, path)
 
 
-def write_all(run, out_dir, metrics, before, after, wall_s, write=True, gzip_episodes=False) -> dict:
+def write_all(run, out_dir, metrics, before, after, wall_s, write=True, gzip_episodes=False, extra=None) -> dict:
+    """The run's summary (and, with `write`, its files); `extra`: more summary entries."""
     names = [c.name for c in run.conditions]
     before_summ, before_traj = before
     after_summ, after_traj = after
@@ -209,6 +210,7 @@ def write_all(run, out_dir, metrics, before, after, wall_s, write=True, gzip_epi
         },
     }
     summary["paper_comparison"] = paper_comparison(summary["conditions"], metrics["success"], names)
+    summary.update(extra or {})
     if not write:
         return summary
     if summary["paper_comparison"]:

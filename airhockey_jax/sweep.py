@@ -28,7 +28,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from airhockey_jax import results
 from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import RunConfig, build_run_config, conditions_pytree, to_dict
+from airhockey_jax.experiment import RunConfig, build_run_config, conditions_pytree, readout_of, to_dict
 from airhockey_jax.train import make_train
 
 
@@ -101,7 +101,9 @@ class Runner:
             return summ, {k: traj[k] for k in ("p_forward", "distance_m", "valid", "action", "success")}
 
         eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-        self.evaluate = jax.jit(lambda st: jax.vmap(evaluate, (0, 0, None))(st, self.conditions, eval_key))
+        # any subset of lanes (state and conditions picked alike) gets the same evaluation keys
+        self.evaluate_lanes = jax.jit(lambda st, cond: jax.vmap(evaluate, (0, 0, None))(st, cond, eval_key))
+        self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
 
     def grid(self, tree):
         """Host copy with the lane axis split into (condition, seed)."""
@@ -205,10 +207,10 @@ def restore_checkpoint(manager, step: int, fresh, run: RunConfig):
 def _to_saveable(state, run: RunConfig) -> dict:
     """What a checkpoint holds: the learned part of the state. The reservoirs (input synapses
     and mismatch, most of the bytes) are a pure function of the seed and are redrawn by `init`.
-    The reward baseline is learned state only when it is used (readout.baseline_rate > 0)."""
+    The reward baseline is learned state only when a condition uses it (baseline_rate > 0)."""
     saved = {"weights": state.weights, "opt_state": state.opt_state, "key": jax.random.key_data(state.key),
              "updates_done": state.updates_done}
-    if run.agent.readout.baseline_rate > 0:
+    if any(readout_of(run, c).baseline_rate > 0 for c in run.conditions):
         saved["baseline"] = state.baseline
     return saved
 

@@ -59,10 +59,12 @@ class TrainConfig:
 
 @chex.dataclass
 class Condition:
-    """One experimental condition: puck start distribution and encoder ranges."""
+    """One experimental condition: puck start distribution, encoder ranges and the learning
+    rule's settings (so learner variants, too, are lanes of one program)."""
 
     task: TaskParams
     encoder: enc.EncoderParams
+    rule: ro.RuleParams
 
 
 @chex.dataclass
@@ -72,7 +74,7 @@ class TrainState:
     reservoir: res.ReservoirParams
     key: jnp.ndarray
     updates_done: jnp.ndarray  # int32
-    baseline: jnp.ndarray  # () running mean of the episode return (used when readout.baseline_rate > 0)
+    baseline: jnp.ndarray  # () running mean of the episode return (stays 0 unless the rule's baseline_rate > 0)
 
 
 class TrainFns(NamedTuple):
@@ -150,24 +152,23 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         key, k_ep = jax.random.split(state.key)
         return key, jax.random.split(k_ep, ocfg.trials_per_update)
 
-    def apply_grads(state: TrainState, grads, returns, key) -> TrainState:
+    def apply_grads(state: TrainState, grads, returns, key, rule: ro.RuleParams) -> TrainState:
         """Eq. 1 summed over the update's trials; grads = (G, sum_t e^t, sum_t s^t) stacked over
-        trials. The optional departures (baseline, mean-direction damping) are off by default."""
+        trials. The optional departures (baseline, mean-direction damping, warm-up) are off by
+        default; off, they leave G unchanged exactly (b = 0, c = 0, step alpha)."""
         G, e_sum, s_sum = grads
-        if ocfg.baseline_rate > 0:
-            G = ro.with_baseline(G, e_sum, state.baseline)
-        G = G.sum(0)
-        if ocfg.mean_direction_damping > 0:
-            G = ro.damp_mean_direction(G, s_sum.sum(0), ocfg.mean_direction_damping)
-        baseline = state.baseline + ocfg.baseline_rate * (returns.mean() - state.baseline)
-        updates, opt_state = optimizer.update(G, state.opt_state, state.weights)
+        G = ro.with_baseline(G, e_sum, jnp.where(rule.baseline_rate > 0, state.baseline, 0.0)).sum(0)
+        G = ro.damp_mean_direction(G, s_sum.sum(0), rule.mean_direction_damping)
+        baseline = state.baseline + rule.baseline_rate * (returns.mean() - state.baseline)
+        direction, opt_state = optimizer.update(G, state.opt_state, state.weights)
+        updates = jax.tree.map(lambda d: d * ro.step_size(rule, state.updates_done), direction)
         return state.replace(weights=optax.apply_updates(state.weights, updates), opt_state=opt_state, key=key,
                              updates_done=state.updates_done + 1, baseline=baseline)
 
     def update(state: TrainState, condition: Condition):
         key, keys = trial_keys(state)
         summary, grads, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
-        return apply_grads(state, grads, summary["ret"], key), summary
+        return apply_grads(state, grads, summary["ret"], key, condition.rule), summary
 
     def run_fixed(state: TrainState, condition: Condition, n_updates: int):
         return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
@@ -192,7 +193,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             both = trials["ended"].all()
             # the update and the next pair are computed every step and kept only where both ended
             grads = (trials["grad"], trials["e_sum"], trials["s_sum"])
-            st2 = apply_grads(st, grads, trials["tally"]["ret"], pair["key"])
+            st2 = apply_grads(st, grads, trials["tally"]["ret"], pair["key"], condition.rule)
             metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, trials["tally"])
             sel = lambda a, b: jax.tree.map(lambda x, y: jnp.where(both, x, y), a, b)
             st = sel(st2, st)

@@ -27,6 +27,11 @@ conditions:
   speed_max_mps: 0.0
   heading_deg: -90.0
   panel: ''
+  # readout: {learning_rate: ..., mean_direction_damping: ..., warmup_updates: ..., baseline_rate: ...}
+  #   this condition's own learning-rule settings (unset ones keep agent.readout's)
+# learner variants run side by side as lanes of one program: each condition once per variant,
+# named <condition>@<variant>, e.g. [{name: eq1}, {name: damped, readout: {mean_direction_damping: 0.98}}]
+readout_variants: []
 n_devices: 0
 distributed:
   enabled: false

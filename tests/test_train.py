@@ -14,7 +14,8 @@ import yaml
 
 from airhockey_jax import readout as ro
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig, ReservoirConfig, TableConfig
-from airhockey_jax.experiment import ConditionConfig, RunConfig, build_run_config, conditions_pytree, to_dict
+from airhockey_jax.experiment import (ConditionConfig, ReadoutOverrides, ReadoutVariant, RunConfig, build_run_config,
+                                     conditions_pytree, readout_of, to_dict)
 from airhockey_jax.sweep import PhysicsError, Runner, execute
 from airhockey_jax.train import make_train
 
@@ -125,15 +126,37 @@ def test_update_is_sgd_on_the_two_trials(baseline_rate, damping, warmup):
 
 def test_warmup_ramps_the_step_linearly():
     """readout.warmup_updates = 4: updates 0..5 step by lr x 1/4, 2/4, 3/4, 1, 1, 1."""
-    cfg = dataclasses.replace(ReadoutConfig(), learning_rate=0.1, warmup_updates=4)
-    opt = ro.make_optimizer(cfg)
-    w, state, steps = jnp.zeros(3), opt.init(jnp.zeros(3)), []
-    for _ in range(6):
-        upd, state = opt.update(jnp.ones(3), state, w)  # optax descends: the step is -lr x grad
-        steps.append(-float(upd[0]))
+    rule = ro.rule_params(dataclasses.replace(ReadoutConfig(), learning_rate=0.1, warmup_updates=4))
+    steps = [float(ro.step_size(rule, jnp.int32(k))) for k in range(6)]
     np.testing.assert_allclose(steps, 0.1 * np.array([0.25, 0.5, 0.75, 1.0, 1.0, 1.0]), rtol=1e-6)
-    plain = ro.make_optimizer(ReadoutConfig())  # warmup_updates = 0: Eq. 1's constant step from the first update
-    assert float(plain.update(jnp.ones(3), plain.init(w), w)[0][0]) == pytest.approx(-ReadoutConfig().learning_rate)
+    plain = ro.rule_params(ReadoutConfig())  # warmup_updates = 0: Eq. 1's constant step from the first update
+    assert [float(ro.step_size(plain, jnp.int32(k))) for k in (0, 7)] == [pytest.approx(ReadoutConfig().learning_rate)] * 2
+    opt = ro.make_optimizer(ReadoutConfig())  # the direction at unit step: optax descends, -grad
+    assert float(opt.update(jnp.ones(3), opt.init(jnp.zeros(3)), jnp.zeros(3))[0][0]) == -1.0
+
+
+def test_readout_variants_are_lanes_equal_to_their_own_runs():
+    """A run with readout variants gives each variant's lanes the results of a run with that
+    variant's settings as the run's own agent.readout (the rule is per lane, not per program)."""
+    alt = ReadoutOverrides(learning_rate=3e-3, mean_direction_damping=0.9, warmup_updates=2, baseline_rate=0.5)
+    both = tiny_run(conditions=(LATERAL,), readout_variants=(ReadoutVariant("base"), ReadoutVariant("alt", alt)))
+    assert [c.name for c in both.conditions] == ["lateral@base", "lateral@alt"]
+    readout = dataclasses.replace(both.agent.readout, **{k: v for k, v in dataclasses.asdict(alt).items()})
+    alone = tiny_run(conditions=(LATERAL,), agent=dataclasses.replace(both.agent, readout=readout))
+
+    def go(run):
+        r = Runner(run)
+        st, m = r.run_chunk(r.init(r.keys, r.conditions), r.conditions)
+        return r.grid({"weights": st.weights, "baseline": st.baseline}), r.grid(m)
+
+    (sb, mb), (sa, ma) = go(both), go(alone)
+    for k in ("success", "length"):
+        np.testing.assert_array_equal(mb[k][1], ma[k][0], err_msg=k)
+    np.testing.assert_allclose(mb["ret"][1], ma["ret"][0], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(sb["weights"][1], sa["weights"][0], rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(sb["baseline"][1], sa["baseline"][0], rtol=1e-5, atol=1e-6)
+    assert np.abs(sb["weights"][1] - sb["weights"][0]).max() > 1e-4  # the variants do differ
+    np.testing.assert_array_equal(sb["baseline"][0], 0.0)  # and the base variant has no baseline
 
 
 def test_auto_reset_gives_the_fixed_schedule_results():
@@ -215,20 +238,26 @@ def test_report_of_a_subset_reproduces_the_runs_own_results(tmp_path):
 
     from airhockey_jax.report import report
 
-    run = tiny_run()
+    damped = ReadoutVariant("damped", ReadoutOverrides(mean_direction_damping=0.5))
+    run = tiny_run(readout_variants=(ReadoutVariant("eq1"), damped))
     summary = execute(run, str(tmp_path / "run"), log=lambda s: None)
     out = tmp_path / "rep"
-    sub = report(str(tmp_path / "run"), ["lateral"], str(out), "sub", profile_episodes=2, log=lambda s: None)
-    assert list(sub["conditions"]) == ["lateral"]
-    assert sub["conditions"]["lateral"] == summary["conditions"]["lateral"]
-    assert sub["evaluation"]["lateral"] == summary["evaluation"]["lateral"]
+    sub = report(str(tmp_path / "run"), ["lateral"], str(out), "sub", profile_episodes=2, log=lambda s: None,
+                 variant="damped")
+    assert list(sub["conditions"]) == ["lateral"]  # reported under the plain name
+    assert sub["conditions"]["lateral"] == summary["conditions"]["lateral@damped"]
+    assert sub["evaluation"]["lateral"] == summary["evaluation"]["lateral@damped"]
+    assert sub["readout"]["lateral"]["mean_direction_damping"] == 0.5
     rows = (tmp_path / "run" / "episodes.csv").read_text().strip().splitlines()
     mine = gzip.open(out / "episodes.csv.gz", "rt").read().strip().splitlines()
-    assert mine == [rows[0]] + [r for r in rows[1:] if r.startswith("lateral,")]
+    assert mine == [rows[0]] + [r.replace("lateral@damped,", "lateral,") for r in rows[1:]
+                                if r.startswith("lateral@damped,")]
     prof = json.loads((out / "speed_profile.json").read_text())
     assert prof[0]["condition"] == "lateral" and sum(b["episodes"] for b in prof[0]["bins"]) == 2 * run.n_seeds
     with pytest.raises(ConfigError, match="no condition"):
         report(str(tmp_path / "run"), ["nope"], str(out), "sub", log=lambda s: None)
+    with pytest.raises(ConfigError, match="no condition"):
+        report(str(tmp_path / "run"), ["lateral"], str(out), "sub", log=lambda s: None, variant="nope")
 
 
 def test_nan_blow_up_is_reported_and_not_written(tmp_path):
@@ -252,6 +281,12 @@ def test_nan_blow_up_is_reported_and_not_written(tmp_path):
         ({"env": {"time_limit_s": -1.0}}, "time_limit_s"),
         ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),
         ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
+        ({"readout_variants": [{"name": "a"}, {"name": "a"}]}, "unique"),
+        ({"readout_variants": [{"name": "x@y"}]}, "without '@'"),
+        ({"readout_variants": [{"name": "v", "readout": {"mean_direction_damping": 1.5}}]},
+         r"condition 'stationary@v': readout.mean_direction_damping must be in \[0, 1\)"),
+        ({"readout_variants": [{"name": "v", "readout": {"learning_rat": 1.0}}]}, "unknown config key"),
+        ({"conditions": [{"name": "c", "readout": {"warmup_updates": -3}}]}, "condition 'c': readout.warmup_updates"),
     ],
 )
 def test_bad_configs_rejected(patch, match):
@@ -273,7 +308,8 @@ def test_config_yaml_mirrors_the_dataclasses():
     assert to_dict(build_run_config(data)) == to_dict(RunConfig())
 
 
-@pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped"])
+@pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",
+                                  "paper_readouts"])
 def test_experiments_compose_and_validate(name):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -284,10 +320,15 @@ def test_experiments_compose_and_validate(name):
     assert run.name == name
     if name != "smoke":
         assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
-        assert len(run.conditions) == (8 if name.startswith("paper") else 4)
-        damped = name == "paper_damped"  # the one experiment that departs from Eq. 1
+        assert len(run.conditions) == {"paper_readouts": 24}.get(name, 8 if name.startswith("paper") else 4)
+        damped = name == "paper_damped"  # the one experiment that departs from Eq. 1 for every lane
         assert run.agent.readout.mean_direction_damping == (0.98 if damped else 0.0)
         assert run.agent.readout.learning_rate == (5e-6 if damped else RunConfig().agent.readout.learning_rate)
+    if name == "paper_readouts":  # Eq. 1, paper_damped's rule and it with a 10-update warm-up, side by side
+        rules = {c.name.split("@")[1]: readout_of(run, c) for c in run.conditions}
+        assert rules["eq1"] == RunConfig().agent.readout
+        assert rules["damped"].mean_direction_damping == 0.98 and rules["damped"].learning_rate == 5e-6
+        assert rules["damped_warmup10"] == dataclasses.replace(rules["damped"], warmup_updates=10)
 
 
 def test_cli_rejects_unknown_experiment_and_bad_values():
