@@ -309,7 +309,7 @@ def test_config_yaml_mirrors_the_dataclasses():
 
 
 @pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",
-                                  "paper_readouts"])
+                                  "paper_readouts", "tuning_readouts"])
 def test_experiments_compose_and_validate(name):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -318,7 +318,10 @@ def test_experiments_compose_and_validate(name):
         cfg = compose(config_name="config", overrides=[f"+experiment={name}"])
     run = build_run_config(OmegaConf.to_container(cfg, resolve=False))
     assert run.name == name
-    if name != "smoke":
+    if name == "tuning_readouts":  # calibration: never the reported seeds (seed 0, fold-ins 0-9)
+        assert run.seed != 0 and run.n_seeds == 16 and len(run.conditions) == 16
+        assert {readout_of(run, c) for c in run.conditions if c.name.endswith("@eq1")} == {RunConfig().agent.readout}
+    elif name != "smoke":
         assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
         assert len(run.conditions) == {"paper_readouts": 24}.get(name, 8 if name.startswith("paper") else 4)
         damped = name == "paper_damped"  # the one experiment that departs from Eq. 1 for every lane
