@@ -1,4 +1,4 @@
-name: paper
+name: paper_readouts
 seed: 0
 n_seeds: 10
 n_episodes: 2000
@@ -6,7 +6,7 @@ chunk_episodes: 100
 eval_episodes: 4
 auto_reset: true
 conditions:
-- name: stationary
+- name: stationary@eq1
   x_m: 1.0
   y_m: 0.0
   x_window_m: 0.0
@@ -14,7 +14,12 @@ conditions:
   speed_max_mps: 0.0
   heading_deg: -90.0
   panel: task generalization
-- name: lateral_constant
+  readout:
+    learning_rate: null
+    mean_direction_damping: null
+    warmup_updates: null
+    baseline_rate: null
+- name: lateral_constant@eq1
   x_m: 1.0
   y_m: 0.45
   x_window_m: 0.0
@@ -22,7 +27,12 @@ conditions:
   speed_max_mps: 1.2
   heading_deg: -90.0
   panel: task generalization
-- name: speed_1.0-1.5
+  readout:
+    learning_rate: null
+    mean_direction_damping: null
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_1.0-1.5@eq1
   x_m: 1.0
   y_m: 0.45
   x_window_m: 0.0
@@ -30,7 +40,12 @@ conditions:
   speed_max_mps: 1.5
   heading_deg: -90.0
   panel: task generalization
-- name: speed_1.0-1.5_window_0.10
+  readout:
+    learning_rate: null
+    mean_direction_damping: null
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_1.0-1.5_window_0.10@eq1
   x_m: 1.0
   y_m: 0.45
   x_window_m: 0.1
@@ -38,7 +53,12 @@ conditions:
   speed_max_mps: 1.5
   heading_deg: -90.0
   panel: task generalization
-- name: speed_0.7-0.9
+  readout:
+    learning_rate: null
+    mean_direction_damping: null
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_0.7-0.9@eq1
   x_m: 1.0
   y_m: 0.45
   x_window_m: 0.0
@@ -46,7 +66,12 @@ conditions:
   speed_max_mps: 0.9
   heading_deg: -90.0
   panel: encoding range
-- name: speed_0.7-1.2
+  readout:
+    learning_rate: null
+    mean_direction_damping: null
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_0.7-1.2@eq1
   x_m: 1.0
   y_m: 0.45
   x_window_m: 0.0
@@ -54,7 +79,12 @@ conditions:
   speed_max_mps: 1.2
   heading_deg: -90.0
   panel: encoding range
-- name: speed_0.7-1.5
+  readout:
+    learning_rate: null
+    mean_direction_damping: null
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_0.7-1.5@eq1
   x_m: 1.0
   y_m: 0.45
   x_window_m: 0.0
@@ -62,7 +92,12 @@ conditions:
   speed_max_mps: 1.5
   heading_deg: -90.0
   panel: encoding range
-- name: speed_0.5-2.0
+  readout:
+    learning_rate: null
+    mean_direction_damping: null
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_0.5-2.0@eq1
   x_m: 1.0
   y_m: 0.45
   x_window_m: 0.0
@@ -70,6 +105,220 @@ conditions:
   speed_max_mps: 2.0
   heading_deg: -90.0
   panel: encoding range
+  readout:
+    learning_rate: null
+    mean_direction_damping: null
+    warmup_updates: null
+    baseline_rate: null
+- name: stationary@damped
+  x_m: 1.0
+  y_m: 0.0
+  x_window_m: 0.0
+  speed_min_mps: 0.0
+  speed_max_mps: 0.0
+  heading_deg: -90.0
+  panel: task generalization
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: null
+    baseline_rate: null
+- name: lateral_constant@damped
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 1.2
+  speed_max_mps: 1.2
+  heading_deg: -90.0
+  panel: task generalization
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_1.0-1.5@damped
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 1.0
+  speed_max_mps: 1.5
+  heading_deg: -90.0
+  panel: task generalization
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_1.0-1.5_window_0.10@damped
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.1
+  speed_min_mps: 1.0
+  speed_max_mps: 1.5
+  heading_deg: -90.0
+  panel: task generalization
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_0.7-0.9@damped
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 0.7
+  speed_max_mps: 0.9
+  heading_deg: -90.0
+  panel: encoding range
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_0.7-1.2@damped
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 0.7
+  speed_max_mps: 1.2
+  heading_deg: -90.0
+  panel: encoding range
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_0.7-1.5@damped
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 0.7
+  speed_max_mps: 1.5
+  heading_deg: -90.0
+  panel: encoding range
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: null
+    baseline_rate: null
+- name: speed_0.5-2.0@damped
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 0.5
+  speed_max_mps: 2.0
+  heading_deg: -90.0
+  panel: encoding range
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: null
+    baseline_rate: null
+- name: stationary@damped_warmup10
+  x_m: 1.0
+  y_m: 0.0
+  x_window_m: 0.0
+  speed_min_mps: 0.0
+  speed_max_mps: 0.0
+  heading_deg: -90.0
+  panel: task generalization
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: 10
+    baseline_rate: null
+- name: lateral_constant@damped_warmup10
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 1.2
+  speed_max_mps: 1.2
+  heading_deg: -90.0
+  panel: task generalization
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: 10
+    baseline_rate: null
+- name: speed_1.0-1.5@damped_warmup10
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 1.0
+  speed_max_mps: 1.5
+  heading_deg: -90.0
+  panel: task generalization
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: 10
+    baseline_rate: null
+- name: speed_1.0-1.5_window_0.10@damped_warmup10
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.1
+  speed_min_mps: 1.0
+  speed_max_mps: 1.5
+  heading_deg: -90.0
+  panel: task generalization
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: 10
+    baseline_rate: null
+- name: speed_0.7-0.9@damped_warmup10
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 0.7
+  speed_max_mps: 0.9
+  heading_deg: -90.0
+  panel: encoding range
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: 10
+    baseline_rate: null
+- name: speed_0.7-1.2@damped_warmup10
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 0.7
+  speed_max_mps: 1.2
+  heading_deg: -90.0
+  panel: encoding range
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: 10
+    baseline_rate: null
+- name: speed_0.7-1.5@damped_warmup10
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 0.7
+  speed_max_mps: 1.5
+  heading_deg: -90.0
+  panel: encoding range
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: 10
+    baseline_rate: null
+- name: speed_0.5-2.0@damped_warmup10
+  x_m: 1.0
+  y_m: 0.45
+  x_window_m: 0.0
+  speed_min_mps: 0.5
+  speed_max_mps: 2.0
+  heading_deg: -90.0
+  panel: encoding range
+  readout:
+    learning_rate: 5.0e-06
+    mean_direction_damping: 0.98
+    warmup_updates: 10
+    baseline_rate: null
+readout_variants: []
 n_devices: 0
 distributed:
   enabled: false
@@ -115,6 +364,7 @@ env:
     timestep_s: 0.001
     solver_iterations: 1
     solver_ls_iterations: 4
+    mjx_ls_iterations: 1
   arm:
     link_lengths_m:
     - 0.55
@@ -220,3 +470,6 @@ agent:
     gamma: 0.998
     trials_per_update: 2
     optimizer: sgd
+    baseline_rate: 0.0
+    mean_direction_damping: 0.0
+    warmup_updates: 0
