@@ -32,9 +32,12 @@ class ReadoutOverrides:
     warmup_updates: Optional[int] = None
     baseline_rate: Optional[float] = None
 
+    def set_fields(self) -> Dict[str, Any]:
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
     def merged(self, other: "ReadoutOverrides") -> "ReadoutOverrides":
         """These overrides with `other`'s set fields on top."""
-        return dataclasses.replace(self, **{k: v for k, v in dataclasses.asdict(other).items() if v is not None})
+        return dataclasses.replace(self, **other.set_fields())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,8 +141,7 @@ def task_of(run: RunConfig, c: ConditionConfig):
 
 def readout_of(run: RunConfig, c: ConditionConfig) -> ReadoutConfig:
     """The run's readout config with the condition's overrides, validated."""
-    cfg = dataclasses.replace(run.agent.readout,
-                              **{k: v for k, v in dataclasses.asdict(c.readout).items() if v is not None})
+    cfg = dataclasses.replace(run.agent.readout, **c.readout.set_fields())
     try:
         cfg.validate()
     except ConfigError as e:
