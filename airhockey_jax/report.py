@@ -64,13 +64,12 @@ def load_run(run_dir: str):
     return run, runner, fresh, state, metrics
 
 
-def speed_profile(runner, state, lanes, n_episodes: int, key):
-    """Success after training by initial puck speed, sampled and greedy policy, per lane."""
+def speed_profile(runner, st, cond, n_episodes: int, key):
+    """Success after training by initial puck speed, sampled and greedy policy, per lane of the
+    lane-stacked state `st` and conditions `cond`."""
     from airhockey_jax.env import AirHockeyEnv
 
     fns, env = runner.fns, AirHockeyEnv(runner.run.env)
-    sub = lambda tree: jax.tree.map(lambda x: x[lanes], tree)
-    st, cond = sub(state), sub(runner.conditions)
 
     def one(weights, reservoir, condition, gain):
         keys = jax.random.split(key, n_episodes)
@@ -135,12 +134,9 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
         dataclasses.replace(run.conditions[c], name=n) for c, n in zip(idx, names)))
     pick = lambda tree: jax.tree.map(lambda x: x[np.asarray(idx)], tree)
     lane_pick = lambda tree: jax.tree.map(lambda x: x[lanes], tree)
-
-    def evaluate(st):  # only these lanes, with the run's own evaluation keys
-        out = jax.device_get(runner.evaluate_lanes(lane_pick(st), lane_pick(runner.conditions)))
-        return jax.tree.map(lambda x: np.asarray(x).reshape(len(idx), S, *np.shape(x)[1:]), out)
-
-    before, after = evaluate(fresh), evaluate(state)
+    conds = lane_pick(runner.conditions)
+    # only these lanes, with the run's own evaluation keys
+    before, after = (runner.grid(runner.evaluate_lanes(lane_pick(st), conds), len(idx)) for st in (fresh, state))
     if wall_s is None:
         wall_s = json.load(open(os.path.join(run_dir, "summary.json")))["wall_s"]
     rules = {n: to_dict(readout_of(run, run.conditions[c])) for c, n in zip(idx, names)}
@@ -150,7 +146,7 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
     hi = max(c.speed_max_mps for c in sub_run.conditions)
     bins = np.round(np.arange(0.0, hi + 0.1 + 1e-9, 0.1), 2)
     key = jax.random.fold_in(jax.random.key(run.seed), 20_000_003)  # starts unseen in training and evaluation
-    profile = speed_profile(runner, state, lanes, profile_episodes, key)
+    profile = speed_profile(runner, lane_pick(state), conds, profile_episodes, key)
     log(results.paper_table(summary["paper_comparison"]) if summary["paper_comparison"] else "")
     log(write_speed_profile(names, S, profile, bins, out_dir))
     return summary

@@ -105,9 +105,10 @@ class Runner:
         self.evaluate_lanes = jax.jit(lambda st, cond: jax.vmap(evaluate, (0, 0, None))(st, cond, eval_key))
         self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
 
-    def grid(self, tree):
-        """Host copy with the lane axis split into (condition, seed)."""
-        C, S = len(self.run.conditions), self.run.n_seeds
+    def grid(self, tree, n_conditions=None):
+        """Host copy with the lane axis split into (condition, seed); `n_conditions` for a subset
+        of whole conditions' lanes (default: all of the run's)."""
+        C, S = n_conditions or len(self.run.conditions), self.run.n_seeds
         return jax.tree.map(lambda x: np.asarray(x).reshape(C, S, *np.shape(x)[1:]), _fetch(tree))
 
 
