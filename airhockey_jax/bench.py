@@ -360,9 +360,11 @@ def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrid
 
 # (name, config overrides, extra XLA flags): each lever on top of the previous ones unless noted.
 CB_ALL = "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
+CB_CONC = "--xla_gpu_command_buffer_scheduling_mode=CONCURRENT"
 _L0 = ["auto_reset=false", "env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1", "env.table.mjx_ls_iterations=4"]
 _L3 = ["auto_reset=true", "env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20", "env.table.mjx_ls_iterations=4"]
 _L7 = _L3[:3] + ["env.table.mjx_ls_iterations=1"]
+_PYR = ["env.table.fuse_static_bodies=true", "env.table.cone=pyramidal", "env.table.rim_friction=1.0"]
 LEVERS = (
     ("fixed schedule, solver 2 iterations, reservoir loop rolled (session 1)", _L0, ""),
     ("+ auto-reset", ["auto_reset=true"] + _L0[1:], ""),
@@ -373,6 +375,15 @@ LEVERS = (
     ("command buffers off (no substep unroll)", _L3, "--xla_gpu_enable_command_buffer="),
     ("+ MJX linesearch 1 iteration (no substep unroll)", _L7, ""),
     ("+ MJX linesearch 1 iteration and substeps unrolled x4", _L7 + ["env.substep_unroll=4"], ""),
+    ("+ MJX linesearch 1 iteration, static bodies not fused (session 5 defaults)", _L7 + ["env.table.fuse_static_bodies=false"], ""),
+    ("+ static bodies fused (session 6 default)", _L7 + ["env.table.fuse_static_bodies=true"], ""),
+    ("+ pyramidal cone, rim friction 1", _L7 + _PYR, ""),
+    ("+ pyramidal cone, rim friction 1, no warm start", _L7 + _PYR + ["env.table.warmstart=false"], ""),
+    ("+ pyramidal cone, rim friction 1, substeps unrolled x4", _L7 + _PYR + ["env.substep_unroll=4"], ""),
+    ("static bodies fused, command buffers scheduled concurrently", _L7 + ["env.table.fuse_static_bodies=true"], CB_CONC),
+    ("+ pyramidal cone, rim friction 1, concurrent command buffers", _L7 + _PYR, CB_CONC),
+    ("+ pyramidal cone, concurrent command buffers incl. WHILE/CONDITIONAL, loops unrolled", _L7 + _PYR,
+     CB_ALL + " " + CB_CONC + " --xla_gpu_command_buffer_unroll_loops=true"),
 )
 
 

@@ -50,6 +50,9 @@ class TableConfig:
     solver_iterations: int = 1  # Newton; 1 skips MJX's solver while_loop (1.36x, experiments/benchmarks/levers.md)
     solver_ls_iterations: int = 4  # the model's linesearch cap, as plain MuJoCo runs it
     mjx_ls_iterations: int = 1  # MJX's linesearch cap: same MJX physics as 4 here (tests/test_table.py), fewer loops per substep
+    cone: str = "elliptic"  # friction cone: "elliptic" (the reference's) or "pyramidal" (fewer MJX kernels; rim_friction <= 10)
+    fuse_static_bodies: bool = True  # MuJoCo's fusestatic: joint-less bodies merge into their parents (same dynamics, shallower tree)
+    warmstart: bool = True  # the solver starts from the previous step's acceleration where that costs less
 
     def validate(self) -> None:
         _check(self.puck_radius_m > 0 and self.mallet_radius_m > 0, "radii must be positive")
@@ -59,6 +62,10 @@ class TableConfig:
                "solver_iterations, solver_ls_iterations and mjx_ls_iterations must be >= 1, got "
                f"{self.solver_iterations}, {self.solver_ls_iterations}, {self.mjx_ls_iterations}")
         _check(self.rim_condim in (1, 3), "rim_condim must be 1 or 3")
+        _check(self.cone in ("elliptic", "pyramidal"), f"cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
+        _check(self.cone == "elliptic" or self.rim_friction <= 10.0,
+               f"a pyramidal cone needs rim_friction <= 10 (its edges mix friction into the normal direction; "
+               f"the reference's no-slip 1e4 stops the puck dead at the rim), got {self.rim_friction}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -72,11 +72,13 @@ def make_mjcf(cfg: EnvConfig) -> str:
     (m1, m2, m3), (c1, c2, c3) = a.link_masses_kg, a.link_com_m
     i1, i2, i3 = a.link_inertia_kgm2
     vis = 'contype="0" conaffinity="0"'
+    # frictionless mallet: condim 1 where MJX has it (pyramidal), else condim 3 at C MuJoCo's mjMINMU
+    mallet_friction = 'condim="1"' if t.cone == "pyramidal" else 'condim="3" friction="1e-05 1e-05 0 0 0"'
     return f"""<mujoco model="airhockey_jax">
-  <compiler angle="radian" autolimits="true"/>
-  <option timestep="{t.timestep_s}" cone="elliptic" solver="Newton" iterations="{t.solver_iterations}"
+  <compiler angle="radian" autolimits="true" fusestatic="{str(t.fuse_static_bodies).lower()}"/>
+  <option timestep="{t.timestep_s}" cone="{t.cone}" solver="Newton" iterations="{t.solver_iterations}"
           ls_iterations="{t.solver_ls_iterations}" gravity="0 0 -9.81">
-    <flag eulerdamp="disable"/>
+    <flag eulerdamp="disable" warmstart="{"enable" if t.warmstart else "disable"}"/>
   </option>
   <worldbody>
     <geom name="surface" type="box" size="{_v(L + 2 * R, W + 2 * R, 0.02)}" pos="0 0 -0.02" rgba="1 1 1 1" {vis}/>
@@ -118,7 +120,7 @@ def make_mjcf(cfg: EnvConfig) -> str:
   </worldbody>
   <contact>
 {rim_pairs}
-    <pair geom1="puck" geom2="mallet" condim="3" friction="1e-05 1e-05 0 0 0" solref="{_v(*t.mallet_solref)}" solimp="{_v(*t.mallet_solimp)}"/>
+    <pair geom1="puck" geom2="mallet" {mallet_friction} solref="{_v(*t.mallet_solref)}" solimp="{_v(*t.mallet_solimp)}"/>
   </contact>
   <actuator>
     <motor name="joint_1" joint="joint_1" ctrlrange="{_v(-a.torque_limit_Nm[0], a.torque_limit_Nm[0])}"/>

@@ -130,6 +130,32 @@ def test_mallet_hit_transfers_momentum(env, env_cfg):
 
 def test_world_and_robot_frames(env):
     obs, _ = env.reset_to(jnp.array([1.2, 0.1]), jnp.array([0.0, 0.0]))
-    assert env.mj_model.body("base").pos[0] == pytest.approx(ROBOT_BASE_WORLD_X_M)
+    d = mujoco.MjData(env.mj_model)
+    mujoco.mj_forward(env.mj_model, d)
+    assert d.body("link_1").xpos[0] == pytest.approx(ROBOT_BASE_WORLD_X_M)  # joint 1's axis is the base
     np.testing.assert_allclose(np.asarray(obs[:2]), [1.2, 0.1], atol=1e-6)
     np.testing.assert_allclose(np.asarray(obs[4:6]), [0.70, 0.0], atol=1e-5)
+
+
+def test_fused_static_bodies_keep_the_dynamics(env_cfg):
+    """`fuse_static_bodies` merges the joint-less bodies (base, hand, ee, puck) into their parents:
+    fewer tree levels for MJX, the same masses and trajectories (plain MuJoCo, arm swinging into
+    a rim-bouncing puck's path, rounding-level differences only)."""
+    import dataclasses
+
+    models = [make_model(dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, fuse_static_bodies=f)))
+              for f in (False, True)]
+    assert models[1].nbody < models[0].nbody
+    np.testing.assert_allclose(sum(models[1].body_mass), sum(models[0].body_mass), rtol=1e-12)
+    qpos, qvel = _puck_state(0.3, 0.2, 0.4, 1.2)
+    qvel[:3] = (1.0, -1.5, 2.0)  # the arm moves too, so the fused links' inertia matters
+    a, b = (_mujoco_run(m, qpos, qvel, 400) for m in models)
+    arm = []
+    for m in models:
+        d = mujoco.MjData(m)
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        for _ in range(200):
+            mujoco.mj_step(m, d)
+        arm.append(np.concatenate([d.qpos[:3], d.qvel[:3]]))
+    np.testing.assert_allclose(b, a, atol=1e-9)
+    np.testing.assert_allclose(arm[1], arm[0], atol=1e-9)
