@@ -61,6 +61,9 @@ env:
     solver_iterations: 1
     solver_ls_iterations: 4
     mjx_ls_iterations: 1
+    cone: elliptic            # friction cone: elliptic (the reference's) or pyramidal (needs rim_friction <= 10)
+    fuse_static_bodies: true  # joint-less bodies merged into their parents: same dynamics, fewer MJX kernels
+    warmstart: true
   arm:
     link_lengths_m: [0.55, 0.44, 0.44]
     link_masses_kg: [3.0, 2.0, 2.0]
