@@ -1,5 +1,7 @@
 """Physics of our own MJCF: plain MuJoCo vs MJX, and the reference figures of FACTS §2."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -54,11 +56,17 @@ def _bounce_ratio(traj, axis):
     return -v[i + 30] / v[i - 20] / np.exp(-0.5 * 0.050), i
 
 
-@pytest.mark.parametrize("mjx_ls", [None, 1])
-def test_mjx_matches_mujoco_with_rim_bounce(env_cfg, mjx_ls):
+def _pyramidal(env_cfg):
+    """The pyramidal-cone table: rim friction 1 (no-slip at every angle of FACTS §2's shots)."""
+    return dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, cone="pyramidal", rim_friction=1.0))
+
+
+@pytest.mark.parametrize("mjx_ls,cone", [(None, "elliptic"), (1, "elliptic"), (1, "pyramidal")])
+def test_mjx_matches_mujoco_with_rim_bounce(env_cfg, mjx_ls, cone):
     """MJX against plain MuJoCo (its linesearch cap 4) through a rim bounce; also with MJX's
-    linesearch capped at 1 iteration, the env's default (`TableConfig.mjx_ls_iterations`)."""
-    model = make_model(env_cfg)
+    linesearch capped at 1 iteration, the env's default (`TableConfig.mjx_ls_iterations`), and
+    with the pyramidal cone."""
+    model = make_model(env_cfg if cone == "elliptic" else _pyramidal(env_cfg))
     assert model.opt.ls_iterations == 4
     qpos, qvel = _puck_state(0.3, 0.2, 0.4, 1.2)
     a = _mujoco_run(model, qpos, qvel, 600)
@@ -77,10 +85,12 @@ def test_free_sliding_decays_with_reference_damping(env_cfg):
     np.testing.assert_allclose(speed, 0.6 * np.exp(-0.5 * t), rtol=2e-3)
 
 
-def test_rim_restitution_matches_reference(env_cfg):
+@pytest.mark.parametrize("cone", ["elliptic", "pyramidal"])
+def test_rim_restitution_matches_reference(env_cfg, cone):
     """FACTS §2: normal restitution about 0.73 at 1.2 m/s. With a tangential component the
-    reference (C MuJoCo, single.xml) gives 0.465 -> 0.383 m/s and spins the puck."""
-    model = make_model(env_cfg)
+    reference (C MuJoCo, single.xml) gives 0.465 -> 0.383 m/s and spins the puck. The pyramidal
+    cone with rim friction 1 keeps both figures."""
+    model = make_model(env_cfg if cone == "elliptic" else _pyramidal(env_cfg))
     qpos, qvel = _puck_state(0.3, 0.3, 0.5, 1.2)
     traj = _mujoco_run(model, qpos, qvel, 800)
     e, i = _bounce_ratio(traj, axis=1)
@@ -141,8 +151,6 @@ def test_fused_static_bodies_keep_the_dynamics(env_cfg):
     """`fuse_static_bodies` merges the joint-less bodies (base, hand, ee, puck) into their parents:
     fewer tree levels for MJX, the same masses and trajectories (plain MuJoCo, arm swinging into
     a rim-bouncing puck's path, rounding-level differences only)."""
-    import dataclasses
-
     models = [make_model(dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, fuse_static_bodies=f)))
               for f in (False, True)]
     assert models[1].nbody < models[0].nbody

@@ -280,6 +280,8 @@ def test_nan_blow_up_is_reported_and_not_written(tmp_path):
         ({"conditions": [{"name": "off", "x_m": 2.6}]}, "outside the table"),
         ({"env": {"time_limit_s": -1.0}}, "time_limit_s"),
         ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),
+        ({"env": {"table": {"cone": "conical"}}}, "cone must be 'elliptic' or 'pyramidal'"),
+        ({"env": {"table": {"cone": "pyramidal"}}}, "pyramidal cone needs rim_friction <= 10"),
         ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
         ({"readout_variants": [{"name": "a"}, {"name": "a"}]}, "unique"),
         ({"readout_variants": [{"name": "x@y"}]}, "without '@'"),
