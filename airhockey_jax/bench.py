@@ -11,6 +11,8 @@ agent : full-agent control steps per second (encoder, 20 ms reservoir, readout, 
         `--set env.table.solver_iterations=1` (repeatable) overrides any env/agent config key.
 levers: the speed levers of `experiments/benchmarks/levers.md`, each an `agent` run in its own
         process (so XLA flags can differ) at one lane count, as ratios to the first variant.
+kernels: the kernels (top-level instructions: fusions, library calls, copies) of one compiled
+        physics substep per `levers` variant, on this backend: what a latency-bound substep costs.
 scaling: the sweep's sharded program on 1, 2, 4, ... visible devices at a fixed number of lanes
         per device (issue 6): steps/s per device and the efficiency against one device.
 Prints a table last; `--json PATH` also writes the figures.
@@ -416,9 +418,54 @@ def bench_levers(lanes: int, n_updates: int, n_neurons: int, only=None):
     return rows
 
 
+_NOT_KERNELS = {"parameter", "constant", "get-tuple-element", "tuple", "bitcast"}
+
+
+def substep_kernels(cfg: EnvConfig, lanes: int) -> dict:
+    """Kernels of one compiled substep (controller + `mjx.step`) and of `mjx.step` alone at
+    `lanes` lanes: the instructions of the compiled entry computation that launch work."""
+    import re
+
+    from mujoco import mjx
+
+    env = AirHockeyEnv(cfg)
+    _, state = env.reset_to(jnp.array([1.0, 0.45]), jnp.array([0.0, -1.2]))
+    batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (lanes,) + x.shape), state)
+
+    def count(fn):
+        text = jax.jit(jax.vmap(fn)).lower(batch).compile().as_text()
+        entry = text[text.index("ENTRY"):]
+        entry = entry[:entry.index("\n}")]
+        ops = (re.search(r"= \S+ ([\w-]+)\(", line) for line in entry.splitlines()[1:])
+        return sum(1 for m in ops if m and m.group(1) not in _NOT_KERNELS)
+
+    return {"substep_kernels": count(lambda s: env._substep((s.data, s.plan, s.qd_filt), None)[0]),
+            "mjx_step_kernels": count(lambda s: mjx.step(env.mjx_model, s.data))}
+
+
+def _main_kernels(args):
+    lanes = (args.lanes or [PAPER_LANES])[0]
+    rows = []
+    for i, (name, overrides, _) in enumerate(LEVERS):
+        env_overrides = [o for o in overrides if o.startswith("env.")]
+        if (args.only and i not in args.only) or (not args.only and any(r["overrides"] == env_overrides for r in rows)):
+            continue
+        cfg = apply_overrides(EnvConfig(), AgentConfig(), env_overrides)[0]
+        rows.append({"variant": name, "overrides": env_overrides, **substep_kernels(cfg, lanes)})
+        print(json.dumps(rows[-1]), flush=True)
+    meta = _meta(args)
+    print(f"\n# kernels per physics substep at {lanes} lanes on {meta['device']}, commit {meta['commit']}, "
+          f"{meta['date']}, jax {meta['jax']} (env settings of each lever; XLA flags not applied)")
+    print("| variant | substep kernels | of which mjx.step |")
+    print("|---|---|---|")
+    for r in rows:
+        print(f"| {r['variant']} | {r['substep_kernels']} | {r['mjx_step_kernels']} |")
+    _write_json(args.json, meta, rows)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["env", "agent", "levers", "scaling"])
+    ap.add_argument("mode", choices=["env", "agent", "levers", "kernels", "scaling"])
     ap.add_argument("--lanes", type=int, nargs="+", default=None)
     ap.add_argument("--steps", type=int, default=50, help="control steps per lane (env mode)")
     ap.add_argument("--updates", type=int, default=3, help="updates timed (agent mode)")
@@ -426,7 +473,7 @@ def main(argv=None):
     ap.add_argument("--baselines", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--json", default=None)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env/agent config override")
-    ap.add_argument("--only", type=int, nargs="+", default=None, help="levers mode: variant indices to run")
+    ap.add_argument("--only", type=int, nargs="+", default=None, help="levers/kernels mode: variant indices to run")
     ap.add_argument("--lanes-per-device", type=int, default=160, help="scaling mode: trial lanes per device")
     args = ap.parse_args(argv)
     try:
@@ -435,6 +482,8 @@ def main(argv=None):
         ap.error(str(e))
     if args.mode == "levers":
         return _main_levers(args)
+    if args.mode == "kernels":
+        return _main_kernels(args)
     if args.mode == "scaling":
         return _main_scaling(args)
     gpu = jax.devices()[0].platform == "gpu"
