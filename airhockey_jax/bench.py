@@ -439,7 +439,8 @@ def substep_kernels(cfg: EnvConfig, lanes: int) -> dict:
         ops = (re.search(r"= \S+ ([\w-]+)\(", line) for line in entry.splitlines()[1:])
         return sum(1 for m in ops if m and m.group(1) not in _NOT_KERNELS)
 
-    return {"substep_kernels": count(lambda s: env._substep((s.data, s.plan, s.qd_filt), None)[0]),
+    command = lambda s: (s.qd_filt, s.qd_filt, s.qd_filt)  # stand-ins: the commands are the loop's inputs
+    return {"substep_kernels": count(lambda s: env._substep((s.data, s.qd_filt), command(s))[0]),
             "mjx_step_kernels": count(lambda s: mjx.step(env.mjx_model, s.data))}
 
 

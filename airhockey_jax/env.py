@@ -141,17 +141,28 @@ class AirHockeyEnv:
         ee = arm_lib.forward_kinematics(d.qpos[:3], self.cfg.arm)
         return jnp.concatenate([puck, d.qvel[3:5], ee])
 
-    def _substep(self, carry, _):
-        data, plan, qd_filt = carry
+    def _substep(self, carry, command):
+        """One 1 kHz physics step: the joint controller tracks `command` (q_d, qd_d, qdd_d)."""
+        data, qd_filt = carry
         arm = self.cfg.arm
-        q_d, qd_d, qdd_d = primitives.joint_command(plan, plan.elapsed_s, arm)
+        q_d, qd_d, qdd_d = command
         mass = mjx.full_m(self.mjx_model, data)[:3, :3]
         tau = arm_lib.joint_torque(data.qpos[:3], qd_filt, q_d, qd_d, qdd_d, mass, data.qfrc_bias[:3], arm)
         data = mjx.step(self.mjx_model, data.replace(ctrl=tau))
         k = arm.velocity_filter_new
         qd_filt = k * data.qvel[:3] + (1.0 - k) * qd_filt
-        plan = plan.replace(elapsed_s=plan.elapsed_s + self.cfg.table.timestep_s)
-        return (data, plan, qd_filt), None
+        return (data, qd_filt), None
+
+    def joint_commands(self, plan: primitives.Plan):
+        """(q_d, qd_d, qdd_d), each (n_substeps, 3), and the plan after the control step: the
+        spline and its IK depend on time only, so all substeps' commands are one batch, computed
+        before the physics loop (plan time advances by the timestep, summed as the loop would)."""
+        times, s = [], plan.elapsed_s
+        for _ in range(self.cfg.n_substeps):
+            times.append(s)
+            s = s + self.cfg.table.timestep_s
+        command = jax.vmap(lambda t: primitives.joint_command(plan, t, self.cfg.arm))(jnp.stack(times))
+        return command, plan.replace(elapsed_s=s)
 
     def step(self, state: EnvState, action, task: TaskParams | None = None):
         """One 50 Hz control step. Returns (obs, state, reward, done, info)."""
@@ -160,9 +171,9 @@ class AirHockeyEnv:
         new_plan = primitives.replan(state.plan, self._targets[action], self._durations[action], self.cfg.arm)
         changed = action != state.action
         plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)
-        (data, plan, qd_filt), _ = jax.lax.scan(
-            self._substep, (state.data, plan, state.qd_filt), None, length=self.cfg.n_substeps,
-            unroll=self.cfg.substep_unroll,
+        command, plan = self.joint_commands(plan)
+        (data, qd_filt), _ = jax.lax.scan(
+            self._substep, (state.data, state.qd_filt), command, unroll=self.cfg.substep_unroll,
         )
         state = EnvState(data=data, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
         obs = self.observation(state)
