@@ -311,7 +311,7 @@ def test_config_yaml_mirrors_the_dataclasses():
 
 
 @pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",
-                                  "paper_readouts", "tuning_readouts"])
+                                  "paper_readouts", "tuning_readouts", "cone_check"])
 def test_experiments_compose_and_validate(name):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -323,6 +323,8 @@ def test_experiments_compose_and_validate(name):
     if name == "tuning_readouts":  # calibration: never the reported seeds (seed 0, fold-ins 0-9)
         assert run.seed != 0 and run.n_seeds == 16 and len(run.conditions) == 16
         assert {readout_of(run, c) for c in run.conditions if c.name.endswith("@eq1")} == {RunConfig().agent.readout}
+    elif name == "cone_check":  # calibration on tuning seeds; the cone comes from the command line
+        assert run.seed != 0 and run.env.table.cone == "elliptic" and len(run.conditions) == 2
     elif name != "smoke":
         assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
         assert len(run.conditions) == {"paper_readouts": 24}.get(name, 8 if name.startswith("paper") else 4)
