@@ -7,7 +7,8 @@
 `state` (`EnvState`) and `task` (`TaskParams`) are pytrees, so both functions `vmap` over a
 batch of lanes and over conditions. One `step` is one 50 Hz control step: the action
 (0 = home, 1 = forward) re-plans the motion primitive if it changed, then 20 physics substeps at
-1 kHz each sample the spline, run the IK and the joint controller and step MJX.
+1 kHz each run the joint controller on the spline's IK command for that millisecond (all 20
+commands are computed first, as one batch) and step MJX.
 
 Episode end (all documented in the README): success (paper Eq. 2, first case); the time limit
 `EnvConfig.time_limit_s`; or the puck can no longer be reached: it left the table through a
