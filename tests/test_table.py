@@ -15,14 +15,15 @@ from airhockey_jax.table import make_model, put_mjx_model
 Q_HOME = [-1.1609919, 1.3135552, 1.3135552]
 
 
-def _mujoco_run(model, qpos, qvel, n):
+def _mujoco_run(model, qpos, qvel, n, dofs=slice(3, 6)):
+    """Plain-MuJoCo trajectory (step, [qpos, qvel] of `dofs`; the puck's by default)."""
     d = mujoco.MjData(model)
     d.qpos[:] = qpos
     d.qvel[:] = qvel
     out = []
     for _ in range(n):
         mujoco.mj_step(model, d)
-        out.append(np.concatenate([d.qpos[3:6], d.qvel[3:6]]))
+        out.append(np.concatenate([d.qpos[dofs], d.qvel[dofs]]))
     return np.array(out)
 
 
@@ -56,9 +57,13 @@ def _bounce_ratio(traj, axis):
     return -v[i + 30] / v[i - 20] / np.exp(-0.5 * 0.050), i
 
 
+def _with_table(env_cfg, **changes):
+    return dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, **changes))
+
+
 def _pyramidal(env_cfg):
     """The pyramidal-cone table: rim friction 1 (no-slip at every angle of FACTS §2's shots)."""
-    return dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, cone="pyramidal", rim_friction=1.0))
+    return _with_table(env_cfg, cone="pyramidal", rim_friction=1.0)
 
 
 @pytest.mark.parametrize("mjx_ls,cone", [(None, "elliptic"), (1, "elliptic"), (1, "pyramidal")])
@@ -151,19 +156,10 @@ def test_fused_static_bodies_keep_the_dynamics(env_cfg):
     """`fuse_static_bodies` merges the joint-less bodies (base, hand, ee, puck) into their parents:
     fewer tree levels for MJX, the same masses and trajectories (plain MuJoCo, arm swinging into
     a rim-bouncing puck's path, rounding-level differences only)."""
-    models = [make_model(dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, fuse_static_bodies=f)))
-              for f in (False, True)]
+    models = [make_model(_with_table(env_cfg, fuse_static_bodies=f)) for f in (False, True)]
     assert models[1].nbody < models[0].nbody
     np.testing.assert_allclose(sum(models[1].body_mass), sum(models[0].body_mass), rtol=1e-12)
     qpos, qvel = _puck_state(0.3, 0.2, 0.4, 1.2)
     qvel[:3] = (1.0, -1.5, 2.0)  # the arm moves too, so the fused links' inertia matters
-    a, b = (_mujoco_run(m, qpos, qvel, 400) for m in models)
-    arm = []
-    for m in models:
-        d = mujoco.MjData(m)
-        d.qpos[:], d.qvel[:] = qpos, qvel
-        for _ in range(200):
-            mujoco.mj_step(m, d)
-        arm.append(np.concatenate([d.qpos[:3], d.qvel[:3]]))
+    a, b = (_mujoco_run(m, qpos, qvel, 400, dofs=slice(0, 6)) for m in models)  # arm and puck
     np.testing.assert_allclose(b, a, atol=1e-9)
-    np.testing.assert_allclose(arm[1], arm[0], atol=1e-9)
