@@ -366,7 +366,9 @@ CB_CONC = "--xla_gpu_command_buffer_scheduling_mode=CONCURRENT"
 _L0 = ["auto_reset=false", "env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1", "env.table.mjx_ls_iterations=4"]
 _L3 = ["auto_reset=true", "env.table.solver_iterations=1", "agent.reservoir.scan_unroll=20", "env.table.mjx_ls_iterations=4"]
 _L7 = _L3[:3] + ["env.table.mjx_ls_iterations=1"]
-_PYR = ["env.table.fuse_static_bodies=true", "env.table.cone=pyramidal", "env.table.rim_friction=1.0"]
+_FUSED = ["env.table.fuse_static_bodies=true"]
+_PYR = _FUSED + ["env.table.cone=pyramidal", "env.table.rim_friction=1.0"]
+_WARP = ["env.mjx_impl=warp"]
 LEVERS = (
     ("fixed schedule, solver 2 iterations, reservoir loop rolled (session 1)", _L0, ""),
     ("+ auto-reset", ["auto_reset=true"] + _L0[1:], ""),
@@ -386,6 +388,9 @@ LEVERS = (
     ("+ pyramidal cone, rim friction 1, concurrent command buffers", _L7 + _PYR, CB_CONC),
     ("+ pyramidal cone, concurrent command buffers incl. WHILE/CONDITIONAL, loops unrolled", _L7 + _PYR,
      CB_ALL + " " + CB_CONC + " --xla_gpu_command_buffer_unroll_loops=true"),
+    ("MJX Warp backend (elliptic cone, the reference's rim), static bodies fused", _L7 + _FUSED + _WARP, ""),
+    ("+ Warp backend, contact pool for 160 lanes (not 8192)", _L7 + _FUSED + _WARP + ["env.warp_max_lanes=160"], ""),
+    ("+ Warp backend, substeps unrolled x4", _L7 + _FUSED + _WARP + ["env.substep_unroll=4"], ""),
 )
 
 
@@ -440,8 +445,8 @@ def substep_kernels(cfg: EnvConfig, lanes: int) -> dict:
         return sum(1 for m in ops if m and m.group(1) not in _NOT_KERNELS)
 
     command = lambda s: (s.qd_filt, s.qd_filt, s.qd_filt)  # stand-ins: the commands are the loop's inputs
-    return {"substep_kernels": count(lambda s: env._substep((s.data, s.qd_filt), command(s))[0]),
-            "mjx_step_kernels": count(lambda s: mjx.step(env.mjx_model, s.data))}
+    return {"substep_kernels": count(lambda s: env._substep((s.physics, s.qd_filt), command(s))[0]),
+            "mjx_step_kernels": count(lambda s: mjx.step(env.mjx_model, env.mjx_data(s.physics, s.qd_filt)).qpos)}
 
 
 def _main_kernels(args):

@@ -149,6 +149,10 @@ class EnvConfig:
     n_substeps: int = 20  # 1 kHz physics per 50 Hz control step
     time_limit_s: float = 2.0
     substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
+    # MJX backend: "jax" (MJX's JAX pipeline) or "warp" (MJX's MuJoCo Warp kernels, needs the
+    # warp-lang package; one fused CUDA graph per substep on an NVIDIA GPU, also runs on a CPU)
+    mjx_impl: str = "jax"
+    warp_max_lanes: int = 8192  # Warp backend: lanes one program may run (its contact pool's size)
 
     @property
     def control_dt_s(self) -> float:
@@ -164,6 +168,11 @@ class EnvConfig:
         self.primitives.validate()
         _check(self.n_substeps >= 1, "n_substeps must be >= 1")
         _check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
+        _check(self.mjx_impl in ("jax", "warp"), f"mjx_impl must be 'jax' or 'warp', got {self.mjx_impl!r}")
+        _check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")
+        if self.mjx_impl == "warp":
+            from mujoco.mjx.warp import WARP_INSTALLED
+            _check(WARP_INSTALLED, "mjx_impl=warp needs NVIDIA Warp: pip install warp-lang")
         _check(self.time_limit_s > 0, f"time_limit_s must be positive, got {self.time_limit_s}")
         _check(self.max_steps >= 1, "time_limit_s is shorter than one control step")
 

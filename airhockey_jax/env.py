@@ -81,8 +81,21 @@ def make_task(
 
 
 @chex.dataclass
+class PhysicsState:
+    """What a physics substep carries to the next (the rest of `mjx.Data` is recomputed by every
+    `mjx.step`): positions, velocities, the solver's warm start, and the arm's block of M(q) and
+    bias forces from the last forward pass, which the joint controller reads."""
+
+    qpos: jnp.ndarray  # (6,) arm joints rad, puck x, y m (world frame), puck yaw rad
+    qvel: jnp.ndarray  # (6,) rad/s, m/s
+    qacc_warmstart: jnp.ndarray  # (6,)
+    arm_mass: jnp.ndarray  # (3, 3) kg m^2
+    arm_bias: jnp.ndarray  # (3,) N m (Coriolis and centrifugal; gravity is along the hinge axes)
+
+
+@chex.dataclass
 class EnvState:
-    data: mjx.Data
+    physics: PhysicsState
     plan: primitives.Plan
     action: jnp.ndarray  # int32, the primitive being executed
     qd_filt: jnp.ndarray  # (3,) filtered joint velocity of the controller, rad/s
@@ -96,14 +109,17 @@ class AirHockeyEnv:
         cfg.validate()
         self.cfg = cfg
         self.mj_model = make_model(cfg)
-        self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations)
+        self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations, cfg.mjx_impl)
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
         q0 = self.home_q if cfg.arm.initial_joint_pos_rad is None else np.asarray(cfg.arm.initial_joint_pos_rad)
         d = mujoco.MjData(self.mj_model)  # initial kinematics and mass matrix from plain MuJoCo
         d.qpos[:3] = q0
         mujoco.mj_forward(self.mj_model, d)
-        self._data0 = mjx.put_data(self.mj_model, d)
+        self._data0 = self._put_data(d)
         self._targets, self._durations = primitives.targets(cfg.primitives)
+        # the Warp backend keeps MuJoCo's sparse mass matrix (lower triangle by rows); its arm block
+        self._arm_m_rows = np.repeat(np.arange(self.mj_model.nv), self.mj_model.M_rownnz)
+        self._arm_m_cols = np.asarray(self.mj_model.M_colind)
 
     # ------------------------------------------------------------------ reset
     def reset_to(self, puck_xy, puck_vxy):
@@ -112,10 +128,11 @@ class AirHockeyEnv:
         d = self._data0
         qpos = d.qpos.at[3:5].set(puck_xy - jnp.array([-ROBOT_BASE_WORLD_X_M, 0.0]))
         qvel = d.qvel.at[3:5].set(jnp.asarray(puck_vxy, jnp.float32))
-        d = d.replace(qpos=qpos, qvel=qvel)
-        ee = arm_lib.forward_kinematics(d.qpos[:3], self.cfg.arm)
+        physics = PhysicsState(qpos=qpos, qvel=qvel, qacc_warmstart=d.qacc_warmstart,
+                               arm_mass=self.arm_mass_matrix(d), arm_bias=d.qfrc_bias[:3])
+        ee = arm_lib.forward_kinematics(qpos[:3], self.cfg.arm)
         state = EnvState(
-            data=d,
+            physics=physics,
             plan=primitives.hold(ee, self.cfg.primitives.home_duration_s),
             action=jnp.zeros((), jnp.int32),
             qd_filt=jnp.zeros(3, jnp.float32),
@@ -137,22 +154,44 @@ class AirHockeyEnv:
     # ------------------------------------------------------------------- step
     def observation(self, state: EnvState) -> jnp.ndarray:
         """The paper's 6 observed variables (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame."""
-        d = state.data
+        d = state.physics
         puck = d.qpos[3:5] + jnp.array([-ROBOT_BASE_WORLD_X_M, 0.0])
         ee = arm_lib.forward_kinematics(d.qpos[:3], self.cfg.arm)
         return jnp.concatenate([puck, d.qvel[3:5], ee])
 
+    def _put_data(self, d: mujoco.MjData) -> mjx.Data:
+        """`d` on the MJX backend. Warp's contact pool is shared by all lanes of a program:
+        `warp_max_lanes` lanes of one contact per pair (the pairs are sphere-capsule and
+        sphere-sphere, one contact each)."""
+        if self.cfg.mjx_impl == "jax":
+            return mjx.put_data(self.mj_model, d)
+        return mjx.put_data(self.mj_model, d, impl="warp", naconmax=self.mj_model.npair * self.cfg.warp_max_lanes)
+
+    def mjx_data(self, phys: PhysicsState, ctrl) -> mjx.Data:
+        """The `mjx.Data` that `mjx.step` takes: `phys` with joint torques `ctrl` (N m) on the
+        initial data's other fields, which every step recomputes."""
+        return self._data0.replace(qpos=phys.qpos, qvel=phys.qvel, qacc_warmstart=phys.qacc_warmstart, ctrl=ctrl)
+
+    def arm_mass_matrix(self, data: mjx.Data) -> jnp.ndarray:
+        """The arm's (3, 3) block of the joint-space inertia matrix M(q), kg m^2."""
+        if self.cfg.mjx_impl == "jax":
+            return mjx.full_m(self.mjx_model, data)[:3, :3]
+        low = jnp.zeros((self.mj_model.nv,) * 2).at[self._arm_m_rows, self._arm_m_cols].set(data._impl.M)
+        return (low + jnp.tril(low, -1).T)[:3, :3]
+
     def _substep(self, carry, command):
-        """One 1 kHz physics step: the joint controller tracks `command` (q_d, qd_d, qdd_d)."""
-        data, qd_filt = carry
+        """One 1 kHz physics step: the joint controller tracks `command` (q_d, qd_d, qdd_d)
+        with the arm's M(q) and bias forces of the last forward pass, then `mjx.step`."""
+        phys, qd_filt = carry
         arm = self.cfg.arm
         q_d, qd_d, qdd_d = command
-        mass = mjx.full_m(self.mjx_model, data)[:3, :3]
-        tau = arm_lib.joint_torque(data.qpos[:3], qd_filt, q_d, qd_d, qdd_d, mass, data.qfrc_bias[:3], arm)
-        data = mjx.step(self.mjx_model, data.replace(ctrl=tau))
+        tau = arm_lib.joint_torque(phys.qpos[:3], qd_filt, q_d, qd_d, qdd_d, phys.arm_mass, phys.arm_bias, arm)
+        data = mjx.step(self.mjx_model, self.mjx_data(phys, tau))
+        phys = PhysicsState(qpos=data.qpos, qvel=data.qvel, qacc_warmstart=data.qacc_warmstart,
+                            arm_mass=self.arm_mass_matrix(data), arm_bias=data.qfrc_bias[:3])
         k = arm.velocity_filter_new
         qd_filt = k * data.qvel[:3] + (1.0 - k) * qd_filt
-        return (data, qd_filt), None
+        return (phys, qd_filt), None
 
     def joint_commands(self, plan: primitives.Plan):
         """(q_d, qd_d, qdd_d), each (n_substeps, 3), and the plan after the control step: the
@@ -174,9 +213,9 @@ class AirHockeyEnv:
         plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)
         command, plan = self.joint_commands(plan)
         (data, qd_filt), _ = jax.lax.scan(
-            self._substep, (state.data, state.qd_filt), command, unroll=self.cfg.substep_unroll,
+            self._substep, (state.physics, state.qd_filt), command, unroll=self.cfg.substep_unroll,
         )
-        state = EnvState(data=data, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
+        state = EnvState(physics=data, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
         obs = self.observation(state)
         reward, success, dist = self.reward(obs)
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
@@ -230,7 +269,7 @@ def rollout(env: AirHockeyEnv, state: EnvState, policy, task: TaskParams | None 
         keep = lambda new, old: jnp.where(ended, old, new)
         state2 = jax.tree.map(keep, state2, state)
         obs2 = keep(obs2, obs)
-        out = dict(obs=obs2, qpos_arm=state2.data.qpos[:3], action=action, reward=jnp.where(ended, 0.0, reward), done=done & ~ended,
+        out = dict(obs=obs2, qpos_arm=state2.physics.qpos[:3], action=action, reward=jnp.where(ended, 0.0, reward), done=done & ~ended,
                    success=info["success"] & ~ended, valid=~ended, finite=info["finite"] | ended)
         return (obs2, state2, ended | done), out
 

@@ -131,10 +131,17 @@ def make_mjcf(cfg: EnvConfig) -> str:
 """
 
 
-def put_mjx_model(model: mujoco.MjModel, ls_iterations: int | None = None):
-    """The MJX model of `model`; `ls_iterations` replaces MJX's line-search cap
-    (`TableConfig.mjx_ls_iterations`) while plain MuJoCo keeps the model's own."""
-    mx = mjx.put_model(model)
+def put_mjx_model(model: mujoco.MjModel, ls_iterations: int | None = None, impl: str = "jax"):
+    """The MJX model of `model` for MJX backend `impl` (`EnvConfig.mjx_impl`).
+
+    JAX backend: `ls_iterations` replaces MJX's line-search cap (`TableConfig.mjx_ls_iterations`)
+    while plain MuJoCo keeps the model's own. Warp backend: MuJoCo Warp runs the model's own
+    options, as plain MuJoCo does, with its overflow warnings off (with 1 solver iteration it
+    would print "iterations limit reached" from every substep of every lane).
+    """
+    mx = mjx.put_model(model, impl=impl)
+    if impl == "warp":
+        return mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0)))
     return mx if ls_iterations is None else mx.replace(opt=mx.opt.replace(ls_iterations=ls_iterations))
 
 

@@ -1,7 +1,10 @@
 """Arm kinematics, primitives and the task: scripted policies, joint limits, bad parameters."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -125,7 +128,7 @@ def _full_strokes_qd(env):
 
     def body(s, a):
         s = env.step(s, a)[1]
-        return s, (s.data.qpos[:3], s.data.qvel[:3])
+        return s, (s.physics.qpos[:3], s.physics.qvel[:3])
 
     q, qd = jax.jit(lambda s: jax.lax.scan(body, s, actions))(state)[1]
     return np.asarray(q), np.asarray(qd)
@@ -176,3 +179,30 @@ def test_bad_task_params_rejected(env_cfg, kwargs, match):
 def test_negative_time_limit_rejected():
     with pytest.raises(ConfigError, match="time_limit_s"):
         AirHockeyEnv(EnvConfig(time_limit_s=-1.0))
+
+
+def test_warp_backend_runs_the_jax_backends_episodes(env, env_cfg):
+    """`env.mjx_impl=warp` (MJX's MuJoCo Warp kernels) against MJX's JAX pipeline: the arm's
+    block of Warp's sparse M(q) is MuJoCo's, and two lateral launches, one struck by a forward
+    stroke at step 8 (success) and one the stroke misses, follow the same trajectories."""
+    pytest.importorskip("warp")
+    warp_env = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="warp", warp_max_lanes=2))
+    m = warp_env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:3] = [0.4, -0.9, 1.1]
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    np.testing.assert_allclose(np.asarray(warp_env.arm_mass_matrix(warp_env._put_data(d))), full[:3, :3], rtol=1e-6)
+
+    xy, v = jnp.array([[1.0, 0.45], [1.0, 0.40]]), jnp.array([[0.0, -1.2], [0.0, -1.0]])
+
+    def episodes(e):
+        run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=50)
+        return jax.device_get(jax.jit(jax.vmap(run))(xy, v))
+
+    a, b = episodes(env), episodes(warp_env)
+    assert a["success"].any(-1).tolist() == [False, True]
+    np.testing.assert_array_equal(b["valid"], a["valid"])
+    np.testing.assert_array_equal(b["success"], a["success"])
+    np.testing.assert_allclose(b["obs"], a["obs"], atol=5e-4)
