@@ -314,14 +314,16 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     t0 = time.perf_counter()
     f = f.lower(state).compile()
     compile_s = time.perf_counter() - t0
-    state, _ = f(state)
+    t0 = time.perf_counter()
+    state, _ = f(state)  # the first call also loads (Warp backend: compiles) the physics kernels
     jax.block_until_ready(state)
+    first_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     state, m = f(state)
     jax.block_until_ready(m)
     dt = time.perf_counter() - t0
     steps = int(np.asarray(m["length"]).sum())  # control steps of the episodes (not padding)
-    return steps / dt, compile_s, dt / n_updates
+    return steps / dt, compile_s, dt / n_updates, first_s
 
 
 def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrides=()):
@@ -415,7 +417,8 @@ def bench_levers(lanes: int, n_updates: int, n_neurons: int, only=None):
             row = {"variant": name, "xla_flags": flags, "overrides": overrides, "process_s": time.perf_counter() - t0}
             if proc.returncode == 0:
                 r = json.load(open(out))["rows"][0]
-                row.update(s_per_update=r["s_per_update"], compile_s=r["compile_s"], agent_steps_per_s=r["agent_steps_per_s"])
+                row.update(s_per_update=r["s_per_update"], compile_s=r["compile_s"], first_call_s=r["first_call_s"],
+                           agent_steps_per_s=r["agent_steps_per_s"])
             else:
                 row["error"] = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"rc {proc.returncode}"
         rows.append(row)
@@ -507,7 +510,8 @@ def main(argv=None):
                 row["mujoco_rollout_steps_per_s"] = bench_mujoco_rollout(n, args.steps, env_cfg)
                 row["python_loop_steps_per_s"], row["python_loop_capped"] = bench_python_loop(n, args.steps, env_cfg)
         else:
-            row["agent_steps_per_s"], row["compile_s"], row["s_per_update"] = bench_agent(n, args.updates, args.neurons, args.set)
+            row["agent_steps_per_s"], row["compile_s"], row["s_per_update"], row["first_call_s"] = bench_agent(
+                n, args.updates, args.neurons, args.set)
         rows.append(row)
         print(json.dumps(row), flush=True)
     meta = _meta(args)
