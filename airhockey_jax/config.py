@@ -149,8 +149,8 @@ class EnvConfig:
     n_substeps: int = 20  # 1 kHz physics per 50 Hz control step
     time_limit_s: float = 2.0
     substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
-    # MJX backend: "jax" (MJX's JAX pipeline) or "warp" (MJX's MuJoCo Warp kernels, needs the
-    # warp-lang package; one fused CUDA graph per substep on an NVIDIA GPU, also runs on a CPU)
+    # MJX backend: "jax" (MJX's JAX pipeline) or "warp" (MJX's MuJoCo Warp kernels, package
+    # warp-lang; one CUDA graph per substep; 0.61x the JAX backend's speed on an H100 at 160 lanes)
     mjx_impl: str = "jax"
     warp_max_lanes: int = 8192  # Warp backend: lanes one program may run (its contact pool's size)
 

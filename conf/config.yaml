@@ -95,7 +95,7 @@ env:
   n_substeps: 20
   time_limit_s: 2.0
   substep_unroll: 1
-  mjx_impl: jax  # or warp: MJX's MuJoCo Warp backend (pip install warp-lang), for NVIDIA GPUs
+  mjx_impl: jax  # or warp: MJX's MuJoCo Warp backend (pip install warp-lang); slower here, README
   warp_max_lanes: 8192
 agent:
   encoder:
