@@ -84,7 +84,8 @@ def make_task(
 class PhysicsState:
     """What a physics substep carries to the next (the rest of `mjx.Data` is recomputed by every
     `mjx.step`): positions, velocities, the solver's warm start, and the arm's block of M(q) and
-    bias forces from the last forward pass, which the joint controller reads."""
+    bias forces from the last forward pass, which the joint controller reads. Simulation time is
+    not carried: nothing in the model depends on it (the primitives keep their own clock)."""
 
     qpos: jnp.ndarray  # (6,) arm joints rad, puck x, y m (world frame), puck yaw rad
     qvel: jnp.ndarray  # (6,) rad/s, m/s
@@ -212,13 +213,13 @@ class AirHockeyEnv:
         changed = action != state.action
         plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)
         command, plan = self.joint_commands(plan)
-        (data, qd_filt), _ = jax.lax.scan(
+        (physics, qd_filt), _ = jax.lax.scan(
             self._substep, (state.physics, state.qd_filt), command, unroll=self.cfg.substep_unroll,
         )
-        state = EnvState(physics=data, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
+        state = EnvState(physics=physics, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
         obs = self.observation(state)
         reward, success, dist = self.reward(obs)
-        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        finite = jnp.all(jnp.isfinite(physics.qpos)) & jnp.all(jnp.isfinite(physics.qvel))
         done = success | (state.step >= self.cfg.max_steps) | self.unreachable(obs) | ~finite
         info = {"success": success, "distance_m": dist, "finite": finite}
         return obs, state, reward, done, info
