@@ -129,11 +129,9 @@ class AirHockeyEnv:
         d = self._data0
         qpos = d.qpos.at[3:5].set(puck_xy - jnp.array([-ROBOT_BASE_WORLD_X_M, 0.0]))
         qvel = d.qvel.at[3:5].set(jnp.asarray(puck_vxy, jnp.float32))
-        physics = PhysicsState(qpos=qpos, qvel=qvel, qacc_warmstart=d.qacc_warmstart,
-                               arm_mass=self.arm_mass_matrix(d), arm_bias=d.qfrc_bias[:3])
         ee = arm_lib.forward_kinematics(qpos[:3], self.cfg.arm)
         state = EnvState(
-            physics=physics,
+            physics=self.physics_state(d.replace(qpos=qpos, qvel=qvel)),
             plan=primitives.hold(ee, self.cfg.primitives.home_duration_s),
             action=jnp.zeros((), jnp.int32),
             qd_filt=jnp.zeros(3, jnp.float32),
@@ -173,6 +171,11 @@ class AirHockeyEnv:
         initial data's other fields, which every step recomputes."""
         return self._data0.replace(qpos=phys.qpos, qvel=phys.qvel, qacc_warmstart=phys.qacc_warmstart, ctrl=ctrl)
 
+    def physics_state(self, data: mjx.Data) -> PhysicsState:
+        """The part of `data` that the next substep needs (`PhysicsState`)."""
+        return PhysicsState(qpos=data.qpos, qvel=data.qvel, qacc_warmstart=data.qacc_warmstart,
+                            arm_mass=self.arm_mass_matrix(data), arm_bias=data.qfrc_bias[:3])
+
     def arm_mass_matrix(self, data: mjx.Data) -> jnp.ndarray:
         """The arm's (3, 3) block of the joint-space inertia matrix M(q), kg m^2."""
         if self.cfg.mjx_impl == "jax":
@@ -188,8 +191,7 @@ class AirHockeyEnv:
         q_d, qd_d, qdd_d = command
         tau = arm_lib.joint_torque(phys.qpos[:3], qd_filt, q_d, qd_d, qdd_d, phys.arm_mass, phys.arm_bias, arm)
         data = mjx.step(self.mjx_model, self.mjx_data(phys, tau))
-        phys = PhysicsState(qpos=data.qpos, qvel=data.qvel, qacc_warmstart=data.qacc_warmstart,
-                            arm_mass=self.arm_mass_matrix(data), arm_bias=data.qfrc_bias[:3])
+        phys = self.physics_state(data)
         k = arm.velocity_filter_new
         qd_filt = k * data.qvel[:3] + (1.0 - k) * qd_filt
         return (phys, qd_filt), None

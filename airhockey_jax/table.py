@@ -136,12 +136,17 @@ def put_mjx_model(model: mujoco.MjModel, ls_iterations: int | None = None, impl:
 
     JAX backend: `ls_iterations` replaces MJX's line-search cap (`TableConfig.mjx_ls_iterations`)
     while plain MuJoCo keeps the model's own. Warp backend: MuJoCo Warp runs the model's own
-    options, as plain MuJoCo does, with its overflow warnings off (with 1 solver iteration it
-    would print "iterations limit reached" from every substep of every lane).
+    options, as plain MuJoCo does, with its solver and line-search iteration warnings off (with
+    1 solver iteration it would print "iterations limit reached" from every substep of every
+    lane); its warnings of overflowing buffers (contacts, constraint rows) stay on.
     """
     mx = mjx.put_model(model, impl=impl)
     if impl == "warp":
-        return mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0)))
+        from mujoco.mjx.warp import mjwp_types
+
+        limits = mjwp_types.OverflowType.ITERATIONS | mjwp_types.OverflowType.LS_ITERATIONS
+        warn = int(mx.opt._impl.warn_overflow) & ~int(limits)
+        return mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=warn)))
     return mx if ls_iterations is None else mx.replace(opt=mx.opt.replace(ls_iterations=ls_iterations))
 
 
