@@ -149,8 +149,9 @@ class EnvConfig:
     n_substeps: int = 20  # 1 kHz physics per 50 Hz control step
     time_limit_s: float = 2.0
     substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
-    # MJX backend: "jax" (MJX's JAX pipeline) or "warp" (MJX's MuJoCo Warp kernels, package
-    # warp-lang; one CUDA graph per substep; 0.61x the JAX backend's speed on an H100 at 160 lanes)
+    # physics step: "jax" (MJX's JAX pipeline), "warp" (MJX's MuJoCo Warp kernels, package
+    # warp-lang; 0.61x the JAX backend's speed on an H100 at 160 lanes) or "planar" (planar.py:
+    # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes)
     mjx_impl: str = "jax"
     warp_max_lanes: int = 8192  # Warp backend: lanes one program may run (its contact pool's size)
 
@@ -168,7 +169,8 @@ class EnvConfig:
         self.primitives.validate()
         _check(self.n_substeps >= 1, "n_substeps must be >= 1")
         _check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
-        _check(self.mjx_impl in ("jax", "warp"), f"mjx_impl must be 'jax' or 'warp', got {self.mjx_impl!r}")
+        _check(self.mjx_impl in ("jax", "warp", "planar"),
+               f"mjx_impl must be 'jax', 'warp' or 'planar', got {self.mjx_impl!r}")
         _check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")
         if self.mjx_impl == "warp":
             from mujoco.mjx.warp import WARP_INSTALLED

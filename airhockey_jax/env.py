@@ -28,7 +28,7 @@ import numpy as np
 from mujoco import mjx
 
 from airhockey_jax import arm as arm_lib
-from airhockey_jax import primitives
+from airhockey_jax import planar, primitives
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig, table_bounds_robot
 from airhockey_jax.table import make_model, put_mjx_model
 
@@ -110,7 +110,10 @@ class AirHockeyEnv:
         cfg.validate()
         self.cfg = cfg
         self.mj_model = make_model(cfg)
-        self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations, cfg.mjx_impl)
+        impl = "jax" if cfg.mjx_impl == "planar" else cfg.mjx_impl  # planar: reset state from MJX's JAX data
+        self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations, impl)
+        self.planar_model = (planar.PlanarModel.from_mj_model(self.mj_model, cfg.table.mjx_ls_iterations)
+                             if cfg.mjx_impl == "planar" else None)
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
         q0 = self.home_q if cfg.arm.initial_joint_pos_rad is None else np.asarray(cfg.arm.initial_joint_pos_rad)
         d = mujoco.MjData(self.mj_model)  # initial kinematics and mass matrix from plain MuJoCo
@@ -162,7 +165,7 @@ class AirHockeyEnv:
         """`d` on the MJX backend. Warp's contact pool is shared by all lanes of a program:
         `warp_max_lanes` lanes of one contact per pair (the pairs are sphere-capsule and
         sphere-sphere, one contact each)."""
-        if self.cfg.mjx_impl == "jax":
+        if self.cfg.mjx_impl in ("jax", "planar"):
             return mjx.put_data(self.mj_model, d)
         return mjx.put_data(self.mj_model, d, impl="warp", naconmax=self.mj_model.npair * self.cfg.warp_max_lanes)
 
@@ -178,22 +181,26 @@ class AirHockeyEnv:
 
     def arm_mass_matrix(self, data: mjx.Data) -> jnp.ndarray:
         """The arm's (3, 3) block of the joint-space inertia matrix M(q), kg m^2."""
-        if self.cfg.mjx_impl == "jax":
+        if self.cfg.mjx_impl in ("jax", "planar"):
             return mjx.full_m(self.mjx_model, data)[:3, :3]
         low = jnp.zeros((self.mj_model.nv,) * 2).at[self._arm_m_rows, self._arm_m_cols].set(data._impl.M)
         return (low + jnp.tril(low, -1).T)[:3, :3]
 
     def _substep(self, carry, command):
         """One 1 kHz physics step: the joint controller tracks `command` (q_d, qd_d, qdd_d)
-        with the arm's M(q) and bias forces of the last forward pass, then `mjx.step`."""
+        with the arm's M(q) and bias forces of the last forward pass, then `mjx.step` (or its
+        port `planar.step`)."""
         phys, qd_filt = carry
         arm = self.cfg.arm
         q_d, qd_d, qdd_d = command
         tau = arm_lib.joint_torque(phys.qpos[:3], qd_filt, q_d, qd_d, qdd_d, phys.arm_mass, phys.arm_bias, arm)
-        data = mjx.step(self.mjx_model, self.mjx_data(phys, tau))
-        phys = self.physics_state(data)
+        if self.cfg.mjx_impl == "planar":
+            qpos, qvel, qacc, arm_mass, arm_bias = planar.step(self.planar_model, phys.qpos, phys.qvel, phys.qacc_warmstart, tau)
+            phys = PhysicsState(qpos=qpos, qvel=qvel, qacc_warmstart=qacc, arm_mass=arm_mass, arm_bias=arm_bias)
+        else:
+            phys = self.physics_state(mjx.step(self.mjx_model, self.mjx_data(phys, tau)))
         k = arm.velocity_filter_new
-        qd_filt = k * data.qvel[:3] + (1.0 - k) * qd_filt
+        qd_filt = k * phys.qvel[:3] + (1.0 - k) * qd_filt
         return (phys, qd_filt), None
 
     def joint_commands(self, plan: primitives.Plan):

@@ -1,0 +1,672 @@
+"""The table's physics step written for this model: MJX's JAX pipeline, specialised.
+
+`step(model, physics, ctrl)` computes what `mjx.step` computes for the MJCF of `table.py`, with
+the same equations, the same solver and the same arithmetic (float32, or float64 with jax_enable_x64), but written for exactly
+this model: 6 planar dofs (3 arm hinges, puck slide x, slide y, yaw) and 7 contact pairs (puck
+vs 6 rim capsules and vs the mallet sphere). Every quantity is a per-lane scalar and every
+matrix a Python list of scalars whose structural zeros (the arm and puck blocks of M, the rim
+rows' arm entries) are Python `0.0` and drop out when traced. Under `vmap` the substep is
+elementwise over lanes, so XLA fuses it into a few kernels instead of MJX's generic pipeline
+of scatters, gathers, small matmuls and a Cholesky library call (about 150 kernels a substep on
+an H100). `tests/test_planar.py` checks each stage and whole episodes against `mjx.step`.
+
+What it computes, in MJX's order (`mujoco/mjx/_src/{smooth,constraint,solver,forward}.py`):
+
+* kinematics of the planar chain; M(q) = sum_b m_b (r_b - a_i).(r_b - a_j) + I_b,zz over the
+  bodies b distal to joints i, j (a_i the joint anchors, r_b the centres of mass); the bias
+  forces c(q, qd) = dM/dt qd - dT/dq (Coriolis and centrifugal; gravity is along the hinge
+  axes and normal to the slides, so it adds nothing); damping -b qd; motor torques clipped to
+  ctrlrange; qacc_smooth = M^-1 (qfrc_passive - qfrc_bias + qfrc_actuator);
+* collision: sphere-capsule (puck-rim) and sphere-sphere (puck-mallet) distance, point and
+  frame as MJX's `collision_primitive`; the frame's second tangent is vertical, where no dof
+  moves, so its rows are zero and are dropped (exact: they carry no force, and the pair's two
+  friction coefficients are equal, which `PlanarModel` checks);
+* constraint rows (joint limits, contacts; elliptic or pyramidal cone) with MJX's impedance
+  d(r) from solimp, stiffness k = 1 / (d_max^2 tc^2 zeta^2) and damping b = 2 / (d_max tc)
+  from solref, R = (1 - d) / d * invweight, aref = -b J qd - k d r;
+* the Newton solver of `mjx._src.solver`: warm start, the Newton step on the primal cost
+  0.5 (qacc - qacc_smooth)' M (qacc - qacc_smooth) + s(J qacc - aref), MJX's line search;
+* semi-implicit Euler: qd' = qd + qacc dt, q' = q + qd' dt.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+ZERO = 0.0  # a structural zero: `_mul` and `_sum` drop it when tracing
+
+ARM_BODIES = ("link_1", "link_2", "link_3")
+RIMS = ("rim_left", "rim_right", "rim_home_l", "rim_home_r", "rim_away_l", "rim_away_r")
+
+
+def _is_zero(x) -> bool:
+    return isinstance(x, float) and x == 0.0
+
+
+def _mul(a, b):
+    return ZERO if _is_zero(a) or _is_zero(b) else a * b
+
+
+def _sum(xs):
+    out = ZERO
+    for x in xs:
+        if not _is_zero(x):
+            out = x if _is_zero(out) else out + x
+    return out
+
+
+def _dot(a, b):
+    return _sum(_mul(x, y) for x, y in zip(a, b))
+
+
+def _matvec(m, v):
+    return [_dot(row, v) for row in m]
+
+
+def _cholesky(a):
+    """Lower factor L of a symmetric positive-definite list-matrix (L L' = a), unrolled."""
+    n = len(a)
+    low = [[ZERO] * n for _ in range(n)]
+    for j in range(n):
+        d = a[j][j] - _sum(_mul(low[j][k], low[j][k]) for k in range(j))
+        low[j][j] = jnp.sqrt(d)
+        for i in range(j + 1, n):
+            s = _sum([a[i][j]] + [-_mul(low[i][k], low[j][k]) for k in range(j) if not _is_zero(_mul(low[i][k], low[j][k]))])
+            low[i][j] = ZERO if _is_zero(s) else s / low[j][j]
+    return low
+
+
+def _cho_solve(low, b):
+    """x with L L' x = b."""
+    n = len(b)
+    y = [ZERO] * n
+    for i in range(n):
+        s = _sum([b[i]] + [-_mul(low[i][k], y[k]) for k in range(i) if not _is_zero(_mul(low[i][k], y[k]))])
+        y[i] = ZERO if _is_zero(s) else s / low[i][i]
+    x = [ZERO] * n
+    for i in reversed(range(n)):
+        s = _sum([y[i]] + [-_mul(low[k][i], x[k]) for k in range(i + 1, n) if not _is_zero(_mul(low[k][i], x[k]))])
+        x[i] = ZERO if _is_zero(s) else s / low[i][i]
+    return x
+
+
+def _neg(v):
+    return [ZERO if _is_zero(x) else -x for x in v]
+
+
+def _axpy(a, x, y):
+    """a * x + y for list-vectors (a a scalar)."""
+    return [_sum([_mul(a, xi), yi]) for xi, yi in zip(x, y)]
+
+
+# ----------------------------------------------------------------------------- the model
+@dataclasses.dataclass(frozen=True)
+class PlanarModel:
+    """The constants of the compiled `MjModel` that `step` reads (floats, metres, kg, s).
+
+    Built by `from_mj_model`, which checks that the model is the planar table of `table.py`.
+    """
+
+    base_xy: tuple  # world position of joint_1's anchor
+    body_pos: tuple  # (3,) xy of link_k's frame in its parent's frame (link_1: (0, 0) from the base)
+    body_mass: tuple  # (3,) kg, link_1..3 (link_3 carries the fused hand and end effector)
+    body_com: tuple  # (3,) xy of the centre of mass in the body frame
+    body_izz: tuple  # (3,) kg m^2, inertia about the vertical through the centre of mass
+    mallet_xy: tuple  # mallet centre in link_3's frame
+    puck_mass: float
+    puck_izz: float
+    damping: tuple  # (6,) N s/m or N m s/rad per dof
+    ctrl_range: tuple  # (3,) (lo, hi) N m
+    jnt_range: tuple  # (3,) (lo, hi) rad
+    jnt_solref: tuple  # (3,) (timeconst s, dampratio)
+    jnt_solimp: tuple  # (3,) (dmin, dmax, width m, midpoint, power)
+    dof_invweight: tuple  # (3,) the limits' invweight0
+    rim_segments: tuple  # (6,) ((x0, y0), (x1, y1)): world ends of each rim capsule's segment
+    rim_radius: tuple  # (6,)
+    puck_radius: float
+    mallet_radius: float
+    pair_friction: tuple  # (7,) tangential friction (rims, then mallet)
+    pair_condim: tuple  # (7,)
+    pair_solref: tuple
+    pair_solimp: tuple
+    pair_invweight: tuple  # (7,) body_invweight0 of the two bodies, translation, summed
+    timestep: float
+    impratio: float
+    tolerance: float
+    ls_tolerance: float
+    iterations: int
+    ls_iterations: int
+    elliptic: bool
+    warmstart: bool
+    refsafe: bool
+
+    @classmethod
+    def from_mj_model(cls, m: mujoco.MjModel, ls_iterations: int | None = None) -> "PlanarModel":
+        """Reads `m` (`table.make_model`); `ls_iterations` replaces the line-search cap as
+        `table.put_mjx_model` does for MJX."""
+        f = lambda x: tuple(float(v) for v in np.ravel(x))
+        body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)
+        geom = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
+        arm = [body(n) for n in ARM_BODIES]
+        puck_body = m.geom_bodyid[geom("puck")]
+        mallet = geom("mallet")
+        assert m.nv == 6 and m.nq == 6 and m.nu == 3, "the planar step needs the model of table.py"
+        assert list(m.body_parentid[arm]) == [0, arm[0], arm[1]] and m.geom_bodyid[mallet] == arm[2]
+        assert np.allclose(m.body_quat[arm], [1, 0, 0, 0]) and np.allclose(m.body_pos[arm[1:], 1:], 0)
+        assert np.allclose(m.jnt_pos, 0) and np.allclose(m.jnt_axis[[0, 1, 2, 5]], [0, 0, 1])
+        assert np.allclose(m.dof_armature, 0) and np.allclose(m.jnt_stiffness, 0)
+        assert np.allclose(m.body_ipos[puck_body], 0) and np.allclose(m.geom_pos[geom("puck"), :2], 0)
+        assert m.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON and m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+        assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP or not m.dof_damping.any()
+        izz = []
+        for b in arm + [puck_body]:  # vertical inertia of the principal-axes inertia (body z is world z)
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, m.body_iquat[b])
+            izz.append(float(rot.reshape(3, 3)[2] ** 2 @ m.body_inertia[b]))
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        segs, radii = [], []
+        for n in RIMS:
+            g = geom(n)
+            axis, half = d.geom_xmat[g].reshape(3, 3)[:, 2], m.geom_size[g, 1]
+            assert abs(axis[2]) < 1e-9 and abs(d.geom_xpos[g, 2] - d.geom_xpos[geom("puck"), 2]) < 1e-9
+            segs.append((f(d.geom_xpos[g, :2] - half * axis[:2]), f(d.geom_xpos[g, :2] + half * axis[:2])))
+            radii.append(float(m.geom_size[g, 0]))
+        pair_geoms = [(geom(n), geom("puck")) for n in RIMS] + [(mallet, geom("puck"))]
+        assert m.npair == 7 and [tuple(p) for p in zip(m.pair_geom1, m.pair_geom2)] == pair_geoms
+        assert np.allclose(m.pair_friction[:, 0], m.pair_friction[:, 1]), "isotropic tangential friction"
+        assert not m.pair_margin.any() and not m.pair_gap.any() and not m.pair_solreffriction.any()
+        assert (m.pair_solref > 0).all() and (m.jnt_solref[:3] > 0).all()
+        elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+        assert set(m.pair_dim) <= ({3} if elliptic else {1, 3})
+        inv = m.body_invweight0[:, 0]
+        return cls(
+            base_xy=f(m.body_pos[arm[0], :2]),
+            body_pos=((0.0, 0.0),) + tuple(f(m.body_pos[b, :2]) for b in arm[1:]),
+            body_mass=f(m.body_mass[arm]),
+            body_com=tuple(f(m.body_ipos[b, :2]) for b in arm),
+            body_izz=tuple(izz[:3]),
+            mallet_xy=f(m.geom_pos[mallet, :2]),
+            puck_mass=float(m.body_mass[puck_body]),
+            puck_izz=izz[3],
+            damping=f(m.dof_damping),
+            ctrl_range=tuple(f(r) for r in m.actuator_ctrlrange),
+            jnt_range=tuple(f(r) for r in m.jnt_range[:3]),
+            jnt_solref=tuple(f(r) for r in m.jnt_solref[:3]),
+            jnt_solimp=tuple(f(r) for r in m.jnt_solimp[:3]),
+            dof_invweight=f(m.dof_invweight0[:3]),
+            rim_segments=tuple(segs),
+            rim_radius=tuple(radii),
+            puck_radius=float(m.geom_size[geom("puck"), 0]),
+            mallet_radius=float(m.geom_size[mallet, 0]),
+            pair_friction=f(m.pair_friction[:, 0]),
+            pair_condim=tuple(int(c) for c in m.pair_dim),
+            pair_solref=tuple(f(r) for r in m.pair_solref),
+            pair_solimp=tuple(f(r) for r in m.pair_solimp),
+            pair_invweight=tuple(float(inv[m.geom_bodyid[g1]] + inv[m.geom_bodyid[g2]]) for g1, g2 in pair_geoms),
+            timestep=float(m.opt.timestep),
+            impratio=float(m.opt.impratio),
+            tolerance=float(m.opt.tolerance),
+            ls_tolerance=float(m.opt.ls_tolerance),
+            iterations=int(m.opt.iterations),
+            ls_iterations=int(m.opt.ls_iterations if ls_iterations is None else ls_iterations),
+            elliptic=bool(elliptic),
+            warmstart=not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_WARMSTART,
+            refsafe=not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE,
+        )
+
+
+# ------------------------------------------------------------------------ smooth dynamics
+def arm_frames(pm: PlanarModel, q):
+    """Joint anchors (3 xy), body rotations (3 of cos, sin) and the mallet centre (xy)."""
+    anchors, rots = [], []
+    o, th = pm.base_xy, ZERO
+    for k in range(3):
+        if k:
+            c, s = rots[-1]
+            px, py = pm.body_pos[k]
+            o = (o[0] + c * px - s * py, o[1] + s * px + c * py)
+        th = q[k] if _is_zero(th) else th + q[k]
+        anchors.append(o)
+        rots.append((jnp.cos(th), jnp.sin(th)))
+    c, s = rots[2]
+    mx, my = pm.mallet_xy
+    mallet = (anchors[2][0] + c * mx - s * my, anchors[2][1] + s * mx + c * my)
+    return anchors, rots, mallet
+
+
+def arm_mass_matrix(pm: PlanarModel, q):
+    """The arm's (3, 3) block of M(q) (kg m^2) as a list-matrix: sum over distal bodies b of
+    m_b (r_b - a_i).(r_b - a_j) + I_b,zz."""
+    anchors, rots, _ = arm_frames(pm, q)
+    coms = []
+    for k in range(3):
+        c, s = rots[k]
+        cx, cy = pm.body_com[k]
+        coms.append((anchors[k][0] + c * cx - s * cy, anchors[k][1] + s * cx + c * cy))
+    mass = [[ZERO] * 3 for _ in range(3)]
+    for i in range(3):
+        for j in range(i, 3):
+            terms = []
+            for b in range(j, 3):
+                ri = (coms[b][0] - anchors[i][0], coms[b][1] - anchors[i][1])
+                rj = (coms[b][0] - anchors[j][0], coms[b][1] - anchors[j][1])
+                terms.append(pm.body_mass[b] * (ri[0] * rj[0] + ri[1] * rj[1]) + pm.body_izz[b])
+            mass[i][j] = mass[j][i] = _sum(terms)
+    return mass
+
+
+def arm_bias(pm: PlanarModel, q, qd):
+    """Coriolis and centrifugal forces c(q, qd) = dM/dt qd - dT/dq of the arm (3 N m)."""
+    mass_of = lambda q_: tuple(tuple(row) for row in arm_mass_matrix(pm, list(q_)))
+    _, mdot = jax.jvp(mass_of, (tuple(q),), (tuple(qd),))
+    kinetic = lambda q_: 0.5 * _dot(qd, _matvec(mass_of(q_), qd))
+    dtdq = jax.grad(kinetic)(tuple(q))
+    return [_dot(mdot[i], qd) - dtdq[i] for i in range(3)]
+
+
+def mass_matrix(pm: PlanarModel, arm_mass):
+    """The (6, 6) M as a list-matrix: the arm block and the puck's constant diagonal."""
+    mass = [[ZERO] * 6 for _ in range(6)]
+    for i in range(3):
+        for j in range(3):
+            mass[i][j] = arm_mass[i][j]
+    mass[3][3] = mass[4][4] = pm.puck_mass
+    mass[5][5] = pm.puck_izz
+    return mass
+
+
+# ------------------------------------------------------------------------------ collision
+def _normalize_with_norm(x, y):
+    n = jnp.sqrt(x * x + y * y)
+    inv = n + 1e-6 * (n == 0.0)
+    return (x / inv, y / inv), n
+
+
+def _sphere_sphere(p1, r1, p2, r2):
+    """MJX's `_sphere_sphere` in the plane: (dist, point, normal from sphere 1 to sphere 2)."""
+    (nx, ny), dist = _normalize_with_norm(p2[0] - p1[0], p2[1] - p1[1])
+    zero = dist == 0.0
+    nx, ny = jnp.where(zero, 1.0, nx), jnp.where(zero, 0.0, ny)
+    dist = dist - (r1 + r2)
+    pos = (p1[0] + nx * (r1 + dist * 0.5), p1[1] + ny * (r1 + dist * 0.5))
+    return dist, pos, (nx, ny)
+
+
+def contacts(pm: PlanarModel, puck, mallet):
+    """(dist, point, normal) of the 7 pairs: puck-rim (MJX's sphere-capsule) and puck-mallet.
+    The normal points from the puck to the other geom."""
+    out = []
+    for (a, b), rad in zip(pm.rim_segments, pm.rim_radius):
+        abx, aby = b[0] - a[0], b[1] - a[1]
+        t = ((puck[0] - a[0]) * abx + (puck[1] - a[1]) * aby) / (abx * abx + aby * aby + 1e-6)
+        t = jnp.clip(t, 0.0, 1.0)
+        out.append(_sphere_sphere(puck, pm.puck_radius, (a[0] + t * abx, a[1] + t * aby), rad))
+    out.append(_sphere_sphere(puck, pm.puck_radius, mallet, pm.mallet_radius))
+    return out
+
+
+# ---------------------------------------------------------------------------- constraints
+def _kbi(pm: PlanarModel, solref, solimp, pos):
+    """MJX's `constraint._kbi`: stiffness, damping and impedance of a row at violation `pos`."""
+    timeconst, dampratio = solref
+    if pm.refsafe:
+        timeconst = max(timeconst, 2 * pm.timestep)
+    dmin, dmax, width, mid, power = solimp
+    dmin = min(max(dmin, mujoco.mjMINIMP), mujoco.mjMAXIMP)
+    dmax = min(max(dmax, mujoco.mjMINIMP), mujoco.mjMAXIMP)
+    width = max(mujoco.mjMINVAL, width)
+    mid = min(max(mid, mujoco.mjMINIMP), mujoco.mjMAXIMP)
+    power = max(1.0, power)
+    k = 1.0 / (dmax * dmax * timeconst * timeconst * dampratio * dampratio)
+    b = 2.0 / (dmax * timeconst)
+    x = jnp.abs(pos) / width
+    imp_a = (1.0 / mid ** (power - 1)) * jnp.power(x, power)
+    imp_b = 1 - (1.0 / (1 - mid) ** (power - 1)) * jnp.power(1 - x, power)
+    imp = dmin + jnp.where(x < mid, imp_a, imp_b) * (dmax - dmin)
+    imp = jnp.where(x > 1.0, dmax, jnp.clip(imp, dmin, dmax))
+    return k, b, imp
+
+
+@dataclasses.dataclass
+class _Row:
+    """One quadratic constraint row (limit, frictionless or pyramidal contact): cost
+    0.5 D (J qacc - aref)^2 where J qacc - aref < 0."""
+
+    J: list
+    D: object
+    aref: object
+
+
+@dataclasses.dataclass
+class _Cone:
+    """One elliptic contact (normal row n, tangent row t) with cone mu and friction f."""
+
+    n: _Row
+    t: _Row
+    mu: float
+    f: float
+    dm: object
+
+
+def _row(pm, J, qvel, invweight, solref, solimp, pos, pos_aref):
+    k, b, imp = _kbi(pm, solref, solimp, pos)
+    r = jnp.maximum(invweight * (1 - imp) / imp, mujoco.mjMINVAL)
+    aref = -b * _dot(J, qvel)
+    if pos_aref is not None:
+        aref = aref - k * imp * pos_aref
+    return _Row(J=J, D=1.0 / r, aref=aref)
+
+
+def constraint_rows(pm: PlanarModel, qpos, qvel, anchors, mallet):
+    """MJX's `make_constraint` for this model: joint limits, then the 7 contacts.
+
+    Returns (rows, cones): quadratic rows, and the elliptic contacts (empty for pyramidal).
+    """
+    rows, cones = [], []
+    for i in range(3):  # slide/hinge limits
+        lo, hi = pm.jnt_range[i]
+        dmin, dmax = qpos[i] - lo, hi - qpos[i]
+        pos = jnp.minimum(dmin, dmax)
+        active = pos < 0
+        sign = jnp.where(dmin < dmax, 1.0, -1.0) * active
+        J = [ZERO] * 6
+        J[i] = sign
+        rows.append(_row(pm, J, qvel, pm.dof_invweight[i], pm.jnt_solref[i], pm.jnt_solimp[i], pos, pos * active))
+    puck = (qpos[3], qpos[4])
+    for p, (dist, cpos, (nx, ny)) in enumerate(contacts(pm, puck, mallet)):
+        active = dist < 0
+        # translation Jacobian (x, y) of the contact point on the puck: slides, then yaw about
+        # the puck centre; on the mallet (link_3): hinges about the arm's anchors
+        rx, ry = cpos[0] - puck[0], cpos[1] - puck[1]
+        puck_cols = [(ZERO, ZERO)] * 3 + [(1.0, ZERO), (ZERO, 1.0), (-ry, rx)]
+        if p < 6:  # rim (world body) minus puck: J = frame (0 - jac_puck)
+            cols = [(_neg([cx])[0], _neg([cy])[0]) for cx, cy in puck_cols]
+        else:  # mallet minus puck
+            arm_cols = [(-(cpos[1] - a[1]), cpos[0] - a[0]) for a in anchors]
+            cols = [(ax, ay) for ax, ay in arm_cols] + [(_neg([cx])[0], _neg([cy])[0]) for cx, cy in puck_cols[3:]]
+        Jn = [_mul(active, _sum([_mul(nx, cx), _mul(ny, cy)])) for cx, cy in cols]
+        Jt = [_mul(active, _sum([_mul(-ny, cx), _mul(nx, cy)])) for cx, cy in cols]
+        iw, fr = pm.pair_invweight[p], pm.pair_friction[p]
+        sr, si = pm.pair_solref[p], pm.pair_solimp[p]
+        if pm.elliptic:
+            n = _row(pm, Jn, qvel, iw, sr, si, dist, dist * active)
+            t = _row(pm, Jt, qvel, iw / pm.impratio, sr, si, dist, None)
+            mu = fr / np.sqrt(pm.impratio)
+            cones.append(_Cone(n=n, t=t, mu=mu, f=fr, dm=n.D / max(mu * mu * (1 + mu * mu), mujoco.mjMINVAL)))
+        elif pm.pair_condim[p] == 1:
+            rows.append(_row(pm, Jn, qvel, iw, sr, si, dist, dist * active))
+        else:  # pyramid edges n +- f t1, n +- f t2 (t2 is vertical: its rows are J_n)
+            iw_edge = (iw + fr * fr * iw) * 2 * fr * fr / pm.impratio
+            for edge in (_axpy(fr, Jt, Jn), _axpy(-fr, Jt, Jn), Jn, Jn):
+                rows.append(_row(pm, edge, qvel, iw_edge, sr, si, dist, dist * active))
+    return rows, cones
+
+
+# --------------------------------------------------------------------------------- solver
+@dataclasses.dataclass
+class _Ctx:
+    qacc: list
+    Ma: list
+    jaref: list  # per quadratic row
+    cjaref: list  # per cone: (n, t)
+    active: list
+    cone: list  # per cone: (u0, u1, middle, hessian entries (h00, h01, h11))
+    qfrc_constraint: list
+    cost: object
+    prev_cost: object
+    gauss: object = ZERO
+    grad: list = None
+    Mgrad: list = None
+
+
+def _update_constraint(pm, rows, cones, mass, qfrc_smooth, qacc_smooth, ctx: _Ctx) -> _Ctx:
+    """MJX's `solver._update_constraint`: forces, active set, cone Hessian and cost."""
+    force_terms = [[] for _ in range(6)]
+    cost_terms, active = [], []
+    for row, jar in zip(rows, ctx.jaref):
+        act = jar < 0
+        active.append(act)
+        f = row.D * -jar * act
+        cost_terms.append(0.5 * row.D * jar * jar * act)
+        for i, j in enumerate(row.J):
+            if not _is_zero(j):
+                force_terms[i].append(j * f)
+    cone_out = []
+    for c, (jn, jt) in zip(cones, ctx.cjaref):
+        u0, u1 = jn * c.mu, jt * c.f
+        t = jnp.sqrt(u1 * u1)
+        bottom = ((t <= 0) & (u0 < 0)) | ((t > 0) & ((c.mu * u0 + t) <= 0))
+        middle = (t > 0) & (u0 < c.mu * t) & ((c.mu * u0 + t) > 0)
+        fn = c.n.D * -jn * bottom
+        ft = c.t.D * -jt * bottom
+        cost_terms.append(0.5 * (c.n.D * jn * jn + c.t.D * jt * jt) * bottom)
+        nmt = u0 - c.mu * t
+        cost_terms.append(0.5 * c.dm * nmt * nmt * middle)
+        force = -c.dm * nmt * c.mu * middle
+        fn = fn + force
+        ft = ft + (-force / (t + ~middle * mujoco.mjMINVAL)) * u1 * c.f
+        for i in range(6):
+            for j, fr in ((c.n.J[i], fn), (c.t.J[i], ft)):
+                if not _is_zero(j):
+                    force_terms[i].append(j * fr)
+        # cone Hessian (Newton), rows/cols (n, t) of MJX's 6x6 h with u2 = 0
+        tt = jnp.maximum(t, mujoco.mjMINVAL)
+        ttt = jnp.maximum(tt * tt * tt, mujoco.mjMINVAL)
+        scale = c.dm * middle
+        h00 = scale * c.mu * c.mu
+        h01 = scale * (-c.mu / tt * u1) * c.mu * c.f
+        h11 = scale * (c.mu * u0 / ttt * u1 * u1 + c.mu * c.mu - c.mu * u0 / tt) * c.f * c.f
+        cone_out.append((u0, u1, middle, bottom, (h00, h01, h11)))
+    qfrc_constraint = [_sum(ts) for ts in force_terms]
+    gauss = 0.5 * _dot([_sum([a, _neg([s])[0]]) for a, s in zip(ctx.Ma, qfrc_smooth)],
+                       [_sum([a, _neg([s])[0]]) for a, s in zip(ctx.qacc, qacc_smooth)])
+    cost = _sum(cost_terms)
+    return dataclasses.replace(ctx, active=active, cone=cone_out, qfrc_constraint=qfrc_constraint,
+                               cost=cost + gauss, prev_cost=ctx.cost, gauss=gauss)
+
+
+def _update_gradient(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx) -> _Ctx:
+    """MJX's `solver._update_gradient` (Newton): grad = M qacc - qfrc_smooth - qfrc_constraint,
+    Mgrad = H^-1 grad with H = M + J' (D active + cone Hessians) J."""
+    grad = [_sum([a, _neg([s])[0], _neg([f])[0]]) for a, s, f in zip(ctx.Ma, qfrc_smooth, ctx.qfrc_constraint)]
+    h = [[[mass[i][j]] for j in range(6)] for i in range(6)]
+    for row, act in zip(rows, ctx.active):
+        w = row.D * act
+        for i in range(6):
+            for j in range(6):
+                if not (_is_zero(row.J[i]) or _is_zero(row.J[j])):
+                    h[i][j].append(row.J[i] * row.J[j] * w)
+    for c, (u0, u1, middle, bottom, (h00, h01, h11)) in zip(cones, ctx.cone):
+        wn, wt = c.n.D * bottom, c.t.D * bottom
+        for i in range(6):
+            for j in range(6):
+                ni, nj, ti, tj = c.n.J[i], c.n.J[j], c.t.J[i], c.t.J[j]
+                terms = []
+                if not (_is_zero(ni) or _is_zero(nj)):
+                    terms.append(ni * nj * (wn + h00))
+                if not (_is_zero(ti) or _is_zero(tj)):
+                    terms.append(ti * tj * (wt + h11))
+                if not (_is_zero(ni) or _is_zero(tj)):
+                    terms.append(ni * tj * h01)
+                if not (_is_zero(ti) or _is_zero(nj)):
+                    terms.append(ti * nj * h01)
+                h[i][j].extend(terms)
+    hs = [[_sum(h[i][j]) for j in range(6)] for i in range(6)]
+    sym = [[ZERO if _is_zero(hs[i][j]) and _is_zero(hs[j][i]) else (hs[i][j] + hs[j][i]) * 0.5 for j in range(6)] for i in range(6)]
+    return dataclasses.replace(ctx, grad=grad, Mgrad=_cho_solve(_cholesky(sym), grad))
+
+
+def _context(pm, rows, cones, mass, qfrc_smooth, qacc_smooth, qacc) -> _Ctx:
+    """MJX's `Context.create` (without the gradient) at `qacc`."""
+    jaref = [_sum([_dot(r.J, qacc), -r.aref]) for r in rows]
+    cjaref = [(_sum([_dot(c.n.J, qacc), -c.n.aref]), _sum([_dot(c.t.J, qacc), -c.t.aref])) for c in cones]
+    ctx = _Ctx(qacc=qacc, Ma=_matvec(mass, qacc), jaref=jaref, cjaref=cjaref, active=None, cone=None,
+               qfrc_constraint=None, cost=jnp.inf, prev_cost=0.0)
+    return _update_constraint(pm, rows, cones, mass, qfrc_smooth, qacc_smooth, ctx)
+
+
+def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search) -> _Ctx:
+    """MJX's `solver._linesearch`: a bracketing Newton search on the cost along `search`."""
+    trace = jnp.maximum(mujoco.mjMINVAL, _sum([mass[i][i] for i in range(6)]))
+    smag = jnp.sqrt(_sum(_mul(s, s) for s in search)) * trace
+    gtol = pm.tolerance * pm.ls_tolerance * smag
+    dtype = jnp.asarray(smag).dtype
+    mv = _matvec(mass, search)
+    jv = [_dot(r.J, search) for r in rows]
+    cjv = [(_dot(c.n.J, search), _dot(c.t.J, search)) for c in cones]
+    quad_gauss = (ctx.gauss, _sum([_dot(search, ctx.Ma), -_dot(search, qfrc_smooth)]), 0.5 * _dot(search, mv))
+    quad = [(0.5 * r.D * j * j, r.D * v * j, 0.5 * r.D * v * v) for r, j, v in zip(rows, ctx.jaref, jv)]
+    cquad, cuv = [], []
+    for c, (jn, jt), (vn, vt), (u0, u1, *_rest) in zip(cones, ctx.cjaref, cjv, ctx.cone):
+        cquad.append((0.5 * (c.n.D * jn * jn + c.t.D * jt * jt), c.n.D * vn * jn + c.t.D * vt * jt,
+                      0.5 * (c.n.D * vn * vn + c.t.D * vt * vt)))
+        v0, v1 = vn * c.mu, vt * c.f
+        cuv.append((u0, u1 * u1, v0, u1 * v1, v1 * v1))
+
+    def point(alpha):
+        tot = list(quad_gauss)
+        cost = d0 = d1 = ZERO
+        for (q0, q1, q2), j, v in zip(quad, ctx.jaref, jv):
+            act = (j + alpha * v) < 0
+            tot = [_sum([tot[0], q0 * act]), _sum([tot[1], q1 * act]), _sum([tot[2], q2 * act])]
+        for c, (q0, q1, q2), (u0, uu, v0, uv, vv) in zip(cones, cquad, cuv):
+            n = u0 + alpha * v0
+            tsqr = uu + alpha * (2 * uv + alpha * vv)
+            t = jnp.sqrt(tsqr)
+            bottom = ((tsqr <= 0) & (n < 0)) | ((tsqr > 0) & ((c.mu * n + t) <= 0))
+            middle = (tsqr > 0) & (n < (c.mu * t)) & ((c.mu * n + t) > 0)
+            tot = [_sum([tot[0], q0 * bottom]), _sum([tot[1], q1 * bottom]), _sum([tot[2], q2 * bottom])]
+            t = t + (t == 0) * mujoco.mjMINVAL
+            tsqr = tsqr + (tsqr == 0) * mujoco.mjMINVAL
+            t1 = (uv + alpha * vv) / t
+            t2 = vv / t - (uv + alpha * vv) * t1 / tsqr
+            dm = c.dm * middle
+            nmt = n - c.mu * t
+            cost = _sum([cost, 0.5 * dm * nmt * nmt])
+            d0 = _sum([d0, dm * nmt * (v0 - c.mu * t1)])
+            d1 = _sum([d1, dm * ((v0 - c.mu * t1) ** 2 - nmt * c.mu * t2)])
+        q0, q1, q2 = (jnp.asarray(x, dtype) for x in tot)
+        cost = cost + alpha * alpha * q2 + alpha * q1 + q0
+        d0 = d0 + 2 * alpha * q2 + q1
+        d1 = d1 + 2 * q2 + (q2 == 0) * mujoco.mjMINVAL
+        return (alpha, cost, d0, d1)
+
+    where = lambda c, a, b: tuple(jnp.where(c, x, y) for x, y in zip(a, b))
+    p0 = point(jnp.zeros((), dtype))
+    rows_0 = jnp.maximum(p0[1] - quad_gauss[0], 0.0)
+    rows_2 = jnp.maximum(0.5 * p0[3] - quad_gauss[2], 0.0)
+    dmag = 2.0 * jnp.sqrt(rows_0 * rows_2) + jnp.abs(quad_gauss[1])
+    gtol_accept = jnp.maximum(gtol, 8 * jnp.finfo(dmag.dtype).eps * dmag)
+    lo = point(p0[0] - p0[2] / p0[3])
+    lesser = lo[2] < p0[2]
+    hi, lo = where(lesser, p0, lo), where(lesser, lo, p0)
+    swap = jnp.ones((), bool)
+    in_bracket = lambda x, y: ((x < y) & (y < 0)) | ((x > y) & (y > 0))
+    for it in range(pm.ls_iterations):
+        run = swap & ~((jnp.abs(lo[2]) < gtol_accept) & (lo[1] < p0[1])) & ~((jnp.abs(hi[2]) < gtol_accept) & (hi[1] < p0[1]))
+        lo_next = point(lo[0] - lo[2] / lo[3])
+        hi_next = point(hi[0] - hi[2] / hi[3])
+        mid = point(0.5 * (lo[0] + hi[0]))
+        s1 = in_bracket(lo[2], lo_next[2])
+        nlo = where(s1, lo_next, lo)
+        s2 = in_bracket(nlo[2], mid[2])
+        nlo = where(s2, mid, nlo)
+        s3 = in_bracket(nlo[2], hi_next[2])
+        nlo = where(s3, hi_next, nlo)
+        s4 = in_bracket(hi[2], hi_next[2]) | ((hi[2] < 0) & (hi_next[2] > 0))
+        nhi = where(s4, hi_next, hi)
+        s5 = in_bracket(nhi[2], mid[2])
+        nhi = where(s5, mid, nhi)
+        s6 = in_bracket(nhi[2], lo_next[2])
+        nhi = where(s6, lo_next, nhi)
+        nswap = s1 | s2 | s3 | s4 | s5 | s6
+        cand = (lo_next, hi_next, mid)
+        conv = [(jnp.abs(c[2]) < gtol_accept) & (c[1] < p0[1]) for c in cand]
+        costs = [jnp.where(cv, c[1], jnp.inf) for cv, c in zip(conv, cand)]
+        # argmin, first index on ties
+        best = where((costs[1] < costs[0]) & (costs[1] <= costs[2]), cand[1], cand[0])
+        best = where((costs[2] < costs[0]) & (costs[2] < costs[1]), cand[2], best)
+        done = conv[0] | conv[1] | conv[2]
+        nlo, nhi = where(done, best, nlo), where(done, best, nhi)
+        nswap = nswap & ~done
+        lo, hi, swap = where(run, nlo, lo), where(run, nhi, hi), jnp.where(run, nswap, swap)
+    improved = (lo[1] < p0[1]) | (hi[1] < p0[1])
+    alpha = jnp.where(lo[1] < hi[1], lo[0], hi[0]) * improved
+    qacc = _axpy(alpha, search, ctx.qacc)
+    ma = _axpy(alpha, mv, ctx.Ma)
+    jaref = [j + alpha * v for j, v in zip(ctx.jaref, jv)]
+    cjaref = [(jn + alpha * vn, jt + alpha * vt) for (jn, jt), (vn, vt) in zip(ctx.cjaref, cjv)]
+    return dataclasses.replace(ctx, qacc=qacc, Ma=ma, jaref=jaref, cjaref=cjaref)
+
+
+def _select(cond, new: _Ctx, old: _Ctx) -> _Ctx:
+    """`new` where `cond`, else `old`, field by field."""
+    pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(cond, x, y), a, b)
+    return _Ctx(**{f.name: pick(getattr(new, f.name), getattr(old, f.name)) for f in dataclasses.fields(_Ctx)})
+
+
+def solve(pm: PlanarModel, rows, cones, mass, qfrc_smooth, qacc_smooth, qacc_warmstart):
+    """MJX's `solver.solve` (Newton): qacc, from the warm start or qacc_smooth, whichever costs
+    less, then `iterations` Newton steps with MJX's stopping rule."""
+    args = (pm, rows, cones, mass, qfrc_smooth, qacc_smooth)
+    qacc = qacc_smooth
+    if pm.warmstart:
+        warm = _context(*args, qacc_warmstart)
+        smooth = _context(*args, qacc_smooth)
+        use_warm = warm.cost < smooth.cost
+        qacc = [jnp.where(use_warm, w, s) for w, s in zip(qacc_warmstart, qacc_smooth)]
+    ctx = _update_gradient(pm, rows, cones, mass, qfrc_smooth, _context(*args, qacc))
+    search = _neg(ctx.Mgrad)
+    trace = jnp.maximum(mujoco.mjMINVAL, _sum([mass[i][i] for i in range(6)]))
+    for it in range(pm.iterations):
+        new = _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx, search)
+        if it + 1 < pm.iterations:  # after the last step only qacc is used
+            new = _update_constraint(pm, rows, cones, mass, qfrc_smooth, qacc_smooth, new)
+            new = _update_gradient(pm, rows, cones, mass, qfrc_smooth, new)
+        if pm.iterations > 1:  # MJX's while loop: stop on small improvement or gradient
+            improvement = (ctx.prev_cost - ctx.cost) / trace
+            gradient = jnp.sqrt(_sum(_mul(g, g) for g in ctx.grad)) / trace
+            run = (improvement >= pm.tolerance) & (gradient >= pm.tolerance)
+            new = _select(run, new, ctx)
+        ctx = new
+        search = _neg(ctx.Mgrad) if ctx.Mgrad is not None else search
+    qacc = ctx.qacc
+    return qacc
+
+
+def forward(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
+    """MJX's `forward` for this model: (qacc, arm M(q) block, arm bias forces), list-vectors."""
+    q, qd = [qpos[i] for i in range(6)], [qvel[i] for i in range(6)]
+    anchors, _, mallet = arm_frames(pm, q[:3])
+    arm_mass = arm_mass_matrix(pm, q[:3])
+    bias = arm_bias(pm, q[:3], qd[:3])
+    mass = mass_matrix(pm, arm_mass)
+    act = [jnp.clip(ctrl[i], lo, hi) for i, (lo, hi) in enumerate(pm.ctrl_range)] + [ZERO] * 3
+    passive = [ZERO if b == 0.0 else -b * v for b, v in zip(pm.damping, qd)]
+    bias6 = bias + [ZERO] * 3
+    qfrc_smooth = [_sum([p, _neg([b])[0], a]) for p, b, a in zip(passive, bias6, act)]
+    qacc_smooth = _cho_solve(_cholesky(mass), qfrc_smooth)
+    rows, cones = constraint_rows(pm, q, qd, anchors, mallet)
+    qacc = solve(pm, rows, cones, mass, qfrc_smooth, qacc_smooth, [qacc_warmstart[i] for i in range(6)])
+    return qacc, arm_mass, bias
+
+
+def step(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
+    """One physics step (MJX's `step`: `forward`, then semi-implicit Euler).
+
+    Returns (qpos', qvel', qacc, arm M(q) (3, 3), arm bias (3,)) as arrays; M and the bias
+    are those of the forward pass at the step's start, as `mjx.step` leaves them in its Data.
+    """
+    qacc, arm_mass, bias = forward(pm, qpos, qvel, qacc_warmstart, ctrl)
+    f32 = lambda x: jnp.asarray(x, qpos.dtype)
+    qacc = jnp.stack([f32(a) for a in qacc])
+    qvel = qvel + qacc * pm.timestep
+    qpos = qpos + qvel * pm.timestep
+    arm_mass = jnp.stack([jnp.stack([f32(x) for x in row]) for row in arm_mass])
+    return qpos, qvel, qacc, arm_mass, jnp.stack([f32(b) for b in bias])

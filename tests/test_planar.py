@@ -1,0 +1,100 @@
+"""`planar.step`, MJX's pipeline ported to this model, against `mjx.step` itself."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from airhockey_jax import planar
+from airhockey_jax.env import AirHockeyEnv, rollout
+from airhockey_jax.table import make_model, put_mjx_model
+
+
+def _cone_cfg(env_cfg, cone):
+    if cone == "elliptic":
+        return env_cfg
+    return dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, cone="pyramidal", rim_friction=1.0))
+
+
+def _states(m, n_each=6, seed=0):
+    """(qpos, qvel, qacc_warmstart, ctrl) batches: free motion, puck pressed into the mallet,
+    into a side rim, into a goal-side rim corner, and the elbow past its joint limit."""
+    rng = np.random.default_rng(seed)
+    d = mujoco.MjData(m)
+    mallet = m.geom("mallet").id
+    r_sum = m.geom_size[m.geom("puck").id, 0] + m.geom_size[mallet, 0]
+    out = []
+    for kind in ("free", "mallet", "side_rim", "corner", "limit"):
+        for i in range(n_each):
+            q, qd = np.zeros(6), np.zeros(6)
+            q[:3] = np.array([-1.16, 1.31, 1.31]) + rng.normal(0, 0.3, 3)
+            qd[:3] = rng.normal(0, 2.0, 3)
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            if kind == "mallet":
+                ang = rng.uniform(0, 2 * np.pi)
+                q[3:5] = d.geom_xpos[mallet, :2] + (r_sum - rng.uniform(0, 4e-3)) * np.array([np.cos(ang), np.sin(ang)])
+            elif kind == "side_rim":
+                q[3:5] = rng.uniform(-0.9, 0.9), 0.519 - 0.0316 + rng.uniform(0, 3e-3)
+            elif kind == "corner":
+                q[3:5] = 0.974 - 0.0316 + rng.uniform(0, 2e-3), 0.14 + rng.uniform(-0.02, 0.02)
+            elif kind == "limit":
+                q[1], q[3:5] = 1.8 + rng.uniform(0, 0.01), (0.3, 0.0)
+            else:
+                q[3:5] = rng.uniform([-0.8, -0.4], [0.8, 0.4])
+            qd[3:5], qd[5] = rng.normal(0, 1.5, 2), rng.normal(0, 20.0)
+            out.append((q, qd, rng.normal(0, 5.0, 6) * (i % 2), rng.uniform(-20, 20, 3)))
+    return [np.stack(x) for x in zip(*out)]
+
+
+@pytest.mark.parametrize("cone", ["elliptic", "pyramidal"])
+def test_planar_step_is_mjx_step_in_float64(env_cfg, cone):
+    """In float64 the port and MJX compute the same step: every stage (M(q), bias forces,
+    constraint rows, warm start, Newton step, line search) to rounding, in states with each
+    kind of constraint active (the cases are checked to touch)."""
+    cfg = _cone_cfg(env_cfg, cone)
+    m = make_model(cfg)
+    q, qd, warm, ctrl = _states(m)
+    with jax.enable_x64(True):
+        mx = put_mjx_model(m, cfg.table.mjx_ls_iterations)
+        pm = planar.PlanarModel.from_mj_model(m, cfg.table.mjx_ls_iterations)
+        d0 = mjx.put_data(m, mujoco.MjData(m))
+        ref = jax.jit(jax.vmap(lambda *a: mjx.step(mx, d0.replace(qpos=a[0], qvel=a[1], qacc_warmstart=a[2], ctrl=a[3]))))(q, qd, warm, ctrl)
+        qpos, qvel, qacc, arm_mass, arm_bias = jax.jit(jax.vmap(lambda *a: planar.step(pm, *a)))(q, qd, warm, ctrl)
+        full_m = jax.vmap(lambda d: mjx.full_m(mx, d))(ref)
+        dist = np.asarray(ref._impl.contact.dist)
+    n = len(q) // 5
+    touching = (dist < 0).any(-1)
+    assert not touching[:n].any() and touching[n : 4 * n].all()
+    assert ((q[4 * n :, 1] > m.jnt_range[1, 1])).all()
+    assert qacc.dtype == jnp.float64
+    np.testing.assert_allclose(arm_mass, full_m[:, :3, :3], rtol=1e-12)
+    np.testing.assert_allclose(arm_bias, ref.qfrc_bias[:, :3], rtol=1e-9, atol=1e-12)
+    scale = 1.0 + np.abs(np.asarray(ref.qacc)).max(-1, keepdims=True)
+    np.testing.assert_allclose(qacc / scale, ref.qacc / scale, atol=1e-9)
+    np.testing.assert_allclose(qvel, ref.qvel, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(qpos, ref.qpos, rtol=1e-12, atol=1e-12)
+
+
+def test_planar_env_runs_the_jax_backends_episodes(env, env_cfg):
+    """`env.mjx_impl=planar` in float32 against MJX's JAX pipeline: four launches (a lateral
+    shot struck by a forward stroke at step 8, one the stroke misses, a shot straight at the
+    arm, one off the far side rim) follow the same trajectories, end at the same steps with
+    the same outcomes."""
+    planar_env = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="planar"))
+    xy = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
+    v = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
+
+    def episodes(e):
+        run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=50)
+        return jax.device_get(jax.jit(jax.vmap(run))(xy, v))
+
+    a, b = episodes(env), episodes(planar_env)
+    assert a["success"].any(-1).tolist() == [False, True, True, False]
+    np.testing.assert_array_equal(b["valid"], a["valid"])
+    np.testing.assert_array_equal(b["success"], a["success"])
+    np.testing.assert_allclose(b["obs"], a["obs"], atol=2e-4)
