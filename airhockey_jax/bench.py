@@ -33,6 +33,7 @@ import numpy as np
 
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReservoirConfig
 from airhockey_jax.env import AirHockeyEnv, make_task
+from airhockey_jax import planar
 
 
 def _device() -> str:
@@ -371,6 +372,7 @@ _L7 = _L3[:3] + ["env.table.mjx_ls_iterations=1"]
 _FUSED = ["env.table.fuse_static_bodies=true"]
 _PYR = _FUSED + ["env.table.cone=pyramidal", "env.table.rim_friction=1.0"]
 _WARP = ["env.mjx_impl=warp"]
+_PLANAR = _FUSED + ["env.mjx_impl=planar"]
 LEVERS = (
     ("fixed schedule, solver 2 iterations, reservoir loop rolled (session 1)", _L0, ""),
     ("+ auto-reset", ["auto_reset=true"] + _L0[1:], ""),
@@ -393,6 +395,10 @@ LEVERS = (
     ("MJX Warp backend (elliptic cone, the reference's rim), static bodies fused", _L7 + _FUSED + _WARP, ""),
     ("+ Warp backend, contact pool for 160 lanes (not 8192)", _L7 + _FUSED + _WARP + ["env.warp_max_lanes=160"], ""),
     ("+ Warp backend, substeps unrolled x4", _L7 + _FUSED + _WARP + ["env.substep_unroll=4"], ""),
+    ("planar.py: MJX's step ported to this model (elliptic cone, the reference's rim)", _L7 + _PLANAR, ""),
+    ("+ planar.py, substeps unrolled x4", _L7 + _PLANAR + ["env.substep_unroll=4"], ""),
+    ("+ planar.py, substeps unrolled x20 (a control step's physics in one loop body)", _L7 + _PLANAR + ["env.substep_unroll=20"], ""),
+    ("+ planar.py, pyramidal cone, rim friction 1", _L7 + _PLANAR + _PYR[1:], ""),
 )
 
 
@@ -448,8 +454,12 @@ def substep_kernels(cfg: EnvConfig, lanes: int) -> dict:
         return sum(1 for m in ops if m and m.group(1) not in _NOT_KERNELS)
 
     command = lambda s: (s.qd_filt, s.qd_filt, s.qd_filt)  # stand-ins: the commands are the loop's inputs
+    if cfg.mjx_impl == "planar":
+        physics = lambda s: planar.step(env.planar_model, s.physics.qpos, s.physics.qvel, s.physics.qacc_warmstart, s.qd_filt)[0]
+    else:
+        physics = lambda s: mjx.step(env.mjx_model, env.mjx_data(s.physics, s.qd_filt)).qpos
     return {"substep_kernels": count(lambda s: env._substep((s.physics, s.qd_filt), command(s))[0]),
-            "mjx_step_kernels": count(lambda s: mjx.step(env.mjx_model, env.mjx_data(s.physics, s.qd_filt)).qpos)}
+            "mjx_step_kernels": count(physics)}
 
 
 def _main_kernels(args):
@@ -465,7 +475,7 @@ def _main_kernels(args):
     meta = _meta(args)
     print(f"\n# kernels per physics substep at {lanes} lanes on {meta['device']}, commit {meta['commit']}, "
           f"{meta['date']}, jax {meta['jax']} (env settings of each lever; XLA flags not applied)")
-    print("| variant | substep kernels | of which mjx.step |")
+    print("| variant | substep kernels | of which the physics step (mjx.step or planar.step) |")
     print("|---|---|---|")
     for r in rows:
         print(f"| {r['variant']} | {r['substep_kernels']} | {r['mjx_step_kernels']} |")
