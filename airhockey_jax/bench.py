@@ -395,10 +395,11 @@ LEVERS = (
     ("MJX Warp backend (elliptic cone, the reference's rim), static bodies fused", _L7 + _FUSED + _WARP, ""),
     ("+ Warp backend, contact pool for 160 lanes (not 8192)", _L7 + _FUSED + _WARP + ["env.warp_max_lanes=160"], ""),
     ("+ Warp backend, substeps unrolled x4", _L7 + _FUSED + _WARP + ["env.substep_unroll=4"], ""),
-    ("planar.py: MJX's step ported to this model (elliptic cone, the reference's rim)", _L7 + _PLANAR, ""),
-    ("+ planar.py, substeps unrolled x4", _L7 + _PLANAR + ["env.substep_unroll=4"], ""),
-    ("+ planar.py, substeps unrolled x20 (a control step's physics in one loop body)", _L7 + _PLANAR + ["env.substep_unroll=20"], ""),
-    ("+ planar.py, pyramidal cone, rim friction 1", _L7 + _PLANAR + _PYR[1:], ""),
+    ("planar.py: MJX's step ported to this model, one Pallas kernel a substep on a GPU (elliptic cone)", _L7 + _PLANAR, ""),
+    ("planar.py as elementwise XLA ops (no kernel)", _L7 + _PLANAR + ["env.planar_kernel=xla"], ""),
+    ("+ planar.py kernel, substeps unrolled x20 (a control step's physics in one loop body)", _L7 + _PLANAR + ["env.substep_unroll=20"], ""),
+    ("+ planar.py kernel, substeps unrolled x20, pyramidal cone, rim friction 1", _L7 + _PLANAR + _PYR[1:] + ["env.substep_unroll=20"], ""),
+    ("+ planar.py as XLA ops, substeps unrolled x20", _L7 + _PLANAR + ["env.planar_kernel=xla", "env.substep_unroll=20"], ""),
 )
 
 
@@ -455,7 +456,7 @@ def substep_kernels(cfg: EnvConfig, lanes: int) -> dict:
 
     command = lambda s: (s.qd_filt, s.qd_filt, s.qd_filt)  # stand-ins: the commands are the loop's inputs
     if cfg.mjx_impl == "planar":
-        physics = lambda s: planar.step(env.planar_model, s.physics.qpos, s.physics.qvel, s.physics.qacc_warmstart, s.qd_filt)[0]
+        physics = lambda s: env._planar_step(s.physics.qpos, s.physics.qvel, s.physics.qacc_warmstart, s.qd_filt)[0]
     else:
         physics = lambda s: mjx.step(env.mjx_model, env.mjx_data(s.physics, s.qd_filt)).qpos
     return {"substep_kernels": count(lambda s: env._substep((s.physics, s.qd_filt), command(s))[0]),

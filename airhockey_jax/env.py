@@ -18,6 +18,7 @@ moving away from the base and too slow to coast past the success line.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import chex
@@ -112,8 +113,14 @@ class AirHockeyEnv:
         self.mj_model = make_model(cfg)
         impl = "jax" if cfg.mjx_impl == "planar" else cfg.mjx_impl  # planar: reset state from MJX's JAX data
         self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations, impl)
-        self.planar_model = (planar.PlanarModel.from_mj_model(self.mj_model, cfg.table.mjx_ls_iterations)
-                             if cfg.mjx_impl == "planar" else None)
+        self.planar_model = self._planar_step = None
+        if cfg.mjx_impl == "planar":
+            self.planar_model = pm = planar.PlanarModel.from_mj_model(self.mj_model, cfg.table.mjx_ls_iterations)
+            gpu = jax.default_backend() == "gpu"
+            if cfg.planar_kernel == "pallas" or (cfg.planar_kernel == "auto" and gpu):
+                self._planar_step = planar.kernel_step(pm, interpret=not gpu)
+            else:
+                self._planar_step = functools.partial(planar.step, pm)
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
         q0 = self.home_q if cfg.arm.initial_joint_pos_rad is None else np.asarray(cfg.arm.initial_joint_pos_rad)
         d = mujoco.MjData(self.mj_model)  # initial kinematics and mass matrix from plain MuJoCo
@@ -195,7 +202,7 @@ class AirHockeyEnv:
         q_d, qd_d, qdd_d = command
         tau = arm_lib.joint_torque(phys.qpos[:3], qd_filt, q_d, qd_d, qdd_d, phys.arm_mass, phys.arm_bias, arm)
         if self.cfg.mjx_impl == "planar":
-            qpos, qvel, qacc, arm_mass, arm_bias = planar.step(self.planar_model, phys.qpos, phys.qvel, phys.qacc_warmstart, tau)
+            qpos, qvel, qacc, arm_mass, arm_bias = self._planar_step(phys.qpos, phys.qvel, phys.qacc_warmstart, tau)
             phys = PhysicsState(qpos=qpos, qvel=qvel, qacc_warmstart=qacc, arm_mass=arm_mass, arm_bias=arm_bias)
         else:
             phys = self.physics_state(mjx.step(self.mjx_model, self.mjx_data(phys, tau)))

@@ -32,6 +32,7 @@ What it computes, in MJX's order (`mujoco/mjx/_src/{smooth,constraint,solver,for
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -262,11 +263,12 @@ def arm_mass_matrix(pm: PlanarModel, q):
 
 
 def arm_bias(pm: PlanarModel, q, qd):
-    """Coriolis and centrifugal forces c(q, qd) = dM/dt qd - dT/dq of the arm (3 N m)."""
-    mass_of = lambda q_: tuple(tuple(row) for row in arm_mass_matrix(pm, list(q_)))
-    _, mdot = jax.jvp(mass_of, (tuple(q),), (tuple(qd),))
-    kinetic = lambda q_: 0.5 * _dot(qd, _matvec(mass_of(q_), qd))
-    dtdq = jax.grad(kinetic)(tuple(q))
+    """Coriolis and centrifugal forces c(q, qd) = dM/dt qd - dT/dq of the arm (3 N m), with
+    dT/dq_i = 0.5 qd' (dM/dq_i) qd; forward-mode derivatives only, so it stays elementwise."""
+    mass_of = lambda *q_: tuple(tuple(row) for row in arm_mass_matrix(pm, list(q_)))
+    ones = lambda i: tuple(jnp.ones_like(q[k]) if k == i else jnp.zeros_like(q[k]) for k in range(3))
+    _, mdot = jax.jvp(mass_of, tuple(q), tuple(qd))
+    dtdq = [0.5 * _dot(qd, _matvec(jax.jvp(mass_of, tuple(q), ones(i))[1], qd)) for i in range(3)]
     return [_dot(mdot[i], qd) - dtdq[i] for i in range(3)]
 
 
@@ -326,8 +328,9 @@ def _kbi(pm: PlanarModel, solref, solimp, pos):
     k = 1.0 / (dmax * dmax * timeconst * timeconst * dampratio * dampratio)
     b = 2.0 / (dmax * timeconst)
     x = jnp.abs(pos) / width
-    imp_a = (1.0 / mid ** (power - 1)) * jnp.power(x, power)
-    imp_b = 1 - (1.0 / (1 - mid) ** (power - 1)) * jnp.power(1 - x, power)
+    pw = (lambda v: v ** int(power)) if float(power).is_integer() else (lambda v: jnp.power(v, power))
+    imp_a = (1.0 / mid ** (power - 1)) * pw(x)
+    imp_b = 1 - (1.0 / (1 - mid) ** (power - 1)) * pw(1 - x)
     imp = dmin + jnp.where(x < mid, imp_a, imp_b) * (dmax - dmin)
     imp = jnp.where(x > 1.0, dmax, jnp.clip(imp, dmin, dmax))
     return k, b, imp
@@ -657,16 +660,80 @@ def forward(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
     return qacc, arm_mass, bias
 
 
+def _step_fields(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
+    """`step` on list-vectors of per-lane values (scalars, or vectors of lanes in the kernel)."""
+    qacc, arm_mass, bias = forward(pm, qpos, qvel, qacc_warmstart, ctrl)
+    qvel = [v + a * pm.timestep for v, a in zip(qvel, qacc)]
+    qpos = [p + v * pm.timestep for p, v in zip(qpos, qvel)]
+    return qpos, qvel, qacc, arm_mass, bias
+
+
 def step(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
-    """One physics step (MJX's `step`: `forward`, then semi-implicit Euler).
+    """One physics step of one lane (MJX's `step`: `forward`, then semi-implicit Euler).
 
     Returns (qpos', qvel', qacc, arm M(q) (3, 3), arm bias (3,)) as arrays; M and the bias
     are those of the forward pass at the step's start, as `mjx.step` leaves them in its Data.
     """
-    qacc, arm_mass, bias = forward(pm, qpos, qvel, qacc_warmstart, ctrl)
-    f32 = lambda x: jnp.asarray(x, qpos.dtype)
-    qacc = jnp.stack([f32(a) for a in qacc])
-    qvel = qvel + qacc * pm.timestep
-    qpos = qpos + qvel * pm.timestep
-    arm_mass = jnp.stack([jnp.stack([f32(x) for x in row]) for row in arm_mass])
-    return qpos, qvel, qacc, arm_mass, jnp.stack([f32(b) for b in bias])
+    qpos_l, qvel_l, qacc, arm_mass, bias = _step_fields(pm, [qpos[i] for i in range(6)], [qvel[i] for i in range(6)],
+                                                        [qacc_warmstart[i] for i in range(6)], [ctrl[i] for i in range(3)])
+    f = lambda x: jnp.asarray(x, qpos.dtype)
+    vec = lambda xs: jnp.stack([f(x) for x in xs])
+    return vec(qpos_l), vec(qvel_l), vec(qacc), jnp.stack([vec(row) for row in arm_mass]), vec(bias)
+
+
+# ------------------------------------------------------------------- one kernel a substep
+N_IN, N_OUT = 21, 30  # kernel rows: qpos, qvel, qacc_warmstart (6 each), ctrl (3) -> qpos, qvel, qacc, M (9), bias
+BLOCK_LANES = 128  # lanes per kernel program
+
+
+def _kernel(pm: PlanarModel, x_ref, o_ref):
+    x = [x_ref[i, :] for i in range(N_IN)]
+    qpos, qvel, qacc, arm_mass, bias = _step_fields(pm, x[0:6], x[6:12], x[12:18], x[18:21])
+    out = qpos + qvel + qacc + [v for row in arm_mass for v in row] + bias
+    for i, v in enumerate(out):
+        o_ref[i, :] = jnp.broadcast_to(jnp.asarray(v, x[0].dtype), x[0].shape)
+
+
+def _lanes_call(pm: PlanarModel, interpret: bool, x):
+    """`step` of all lanes of `x` (lanes, N_IN) as one Pallas kernel (lanes on the minor axis)."""
+    from jax.experimental import pallas as pl
+
+    n = x.shape[0]
+    padded = -(-n // BLOCK_LANES) * BLOCK_LANES
+    xt = jnp.pad(x, ((0, padded - n), (0, 0)), mode="edge").T
+    spec = lambda rows: pl.BlockSpec((rows, BLOCK_LANES), lambda i: (0, i))
+    y = pl.pallas_call(functools.partial(_kernel, pm), out_shape=jax.ShapeDtypeStruct((N_OUT, padded), x.dtype),
+                       grid=(padded // BLOCK_LANES,), in_specs=[spec(N_IN)], out_specs=spec(N_OUT),
+                       interpret=interpret)(xt)
+    return y.T[:n]
+
+
+@functools.lru_cache(maxsize=16)
+def kernel_step(pm: PlanarModel, interpret: bool = False):
+    """`step` for one lane whose `vmap` is one Pallas kernel over every lane of the batch
+    (nested vmaps are flattened into one lane axis), so a substep is a single GPU launch.
+    `interpret` runs the kernel in Pallas's interpreter (CPU tests)."""
+    from jax.custom_batching import custom_vmap
+
+    @custom_vmap
+    def lanes(x):  # (n, N_IN) -> (n, N_OUT)
+        return _lanes_call(pm, interpret, x)
+
+    @lanes.def_vmap
+    def _lanes_vmap(axis_size, in_batched, x):  # (b, n, N_IN): fold b into the lanes
+        b, n = x.shape[:2]
+        return lanes(x.reshape(b * n, N_IN)).reshape(b, n, N_OUT), True
+
+    @custom_vmap
+    def one(x):  # (N_IN,) -> (N_OUT,)
+        return lanes(x[None])[0]
+
+    @one.def_vmap
+    def _one_vmap(axis_size, in_batched, x):  # (b, N_IN)
+        return lanes(x), True
+
+    def run(qpos, qvel, qacc_warmstart, ctrl):
+        y = one(jnp.concatenate([qpos, qvel, qacc_warmstart, ctrl]))
+        return y[0:6], y[6:12], y[12:18], y[18:27].reshape(3, 3), y[27:30]
+
+    return run

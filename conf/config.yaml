@@ -95,7 +95,8 @@ env:
   n_substeps: 20
   time_limit_s: 2.0
   substep_unroll: 1
-  mjx_impl: jax  # or warp: MJX's MuJoCo Warp backend (pip install warp-lang); slower here, README
+  mjx_impl: jax  # warp: MJX's MuJoCo Warp backend (pip install warp-lang); planar: planar.py, MJX's step ported to this model; README
+  planar_kernel: auto  # planar step as one Pallas kernel a substep (pallas), XLA ops (xla), or pallas on a GPU (auto)
   warp_max_lanes: 8192
 agent:
   encoder:
