@@ -683,6 +683,7 @@ def step(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
 
 # ------------------------------------------------------------------- one kernel a substep
 N_IN, N_OUT = 21, 30  # kernel rows: qpos, qvel, qacc_warmstart (6 each), ctrl (3) -> qpos, qvel, qacc, M (9), bias
+ROWS = 32  # both padded to a power of two (Triton's block shapes)
 BLOCK_LANES = 128  # lanes per kernel program
 
 
@@ -690,6 +691,7 @@ def _kernel(pm: PlanarModel, x_ref, o_ref):
     x = [x_ref[i, :] for i in range(N_IN)]
     qpos, qvel, qacc, arm_mass, bias = _step_fields(pm, x[0:6], x[6:12], x[12:18], x[18:21])
     out = qpos + qvel + qacc + [v for row in arm_mass for v in row] + bias
+    out += [ZERO] * (ROWS - N_OUT)
     for i, v in enumerate(out):
         o_ref[i, :] = jnp.broadcast_to(jnp.asarray(v, x[0].dtype), x[0].shape)
 
@@ -700,12 +702,11 @@ def _lanes_call(pm: PlanarModel, interpret: bool, x):
 
     n = x.shape[0]
     padded = -(-n // BLOCK_LANES) * BLOCK_LANES
-    xt = jnp.pad(x, ((0, padded - n), (0, 0)), mode="edge").T
-    spec = lambda rows: pl.BlockSpec((rows, BLOCK_LANES), lambda i: (0, i))
-    y = pl.pallas_call(functools.partial(_kernel, pm), out_shape=jax.ShapeDtypeStruct((N_OUT, padded), x.dtype),
-                       grid=(padded // BLOCK_LANES,), in_specs=[spec(N_IN)], out_specs=spec(N_OUT),
-                       interpret=interpret)(xt)
-    return y.T[:n]
+    xt = jnp.pad(jnp.pad(x, ((0, padded - n), (0, 0)), mode="edge"), ((0, 0), (0, ROWS - N_IN))).T
+    spec = pl.BlockSpec((ROWS, BLOCK_LANES), lambda i: (0, i))
+    y = pl.pallas_call(functools.partial(_kernel, pm), out_shape=jax.ShapeDtypeStruct((ROWS, padded), x.dtype),
+                       grid=(padded // BLOCK_LANES,), in_specs=[spec], out_specs=spec, interpret=interpret)(xt)
+    return y.T[:n, :N_OUT]
 
 
 @functools.lru_cache(maxsize=16)
