@@ -63,15 +63,21 @@ def joint_torque(
     """Reference controller (FACTS §3): tau = Kp (q_d - q) + Kd (qd_d - qd_f) + M(q) qdd_d + bias.
 
     The commanded velocity is clipped to the joint velocity limits and the torque to the
-    torque limits.
+    torque limits. Arrays (3,) and M (3, 3); `joint_torque_rows` is the same on per-joint values.
     """
-    vmax = jnp.asarray(arm.joint_velocity_limit_radps)
-    qd_des = jnp.clip(qd_des, -vmax, vmax)
-    tau = (
-        jnp.asarray(arm.kp_Nmprad) * (q_des - q)
-        + jnp.asarray(arm.kd_Nmsprad) * (qd_des - qd_filt)
-        + mass_matrix @ qdd_des
-        + bias
-    )
-    tmax = jnp.asarray(arm.torque_limit_Nm)
-    return jnp.clip(tau, -tmax, tmax)
+    rows = lambda v: [v[i] for i in range(3)]
+    tau = joint_torque_rows(rows(q), rows(qd_filt), rows(q_des), rows(qd_des), rows(qdd_des),
+                            [rows(mass_matrix[i]) for i in range(3)], rows(bias), arm)
+    return jnp.stack(tau)
+
+
+def joint_torque_rows(q, qd_filt, q_des, qd_des, qdd_des, mass_matrix, bias, arm: ArmConfig) -> list:
+    """`joint_torque` on lists of per-joint values (scalars, or vectors of lanes in a kernel)."""
+    tau = []
+    for i in range(3):
+        vmax, tmax = arm.joint_velocity_limit_radps[i], arm.torque_limit_Nm[i]
+        feed_forward = mass_matrix[i][0] * qdd_des[0] + mass_matrix[i][1] * qdd_des[1] + mass_matrix[i][2] * qdd_des[2]
+        t = (arm.kp_Nmprad[i] * (q_des[i] - q[i]) + arm.kd_Nmsprad[i] * (jnp.clip(qd_des[i], -vmax, vmax) - qd_filt[i])
+             + feed_forward + bias[i])
+        tau.append(jnp.clip(t, -tmax, tmax))
+    return tau

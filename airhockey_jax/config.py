@@ -153,8 +153,9 @@ class EnvConfig:
     # warp-lang; 0.61x the JAX backend's speed on an H100 at 160 lanes) or "planar" (planar.py:
     # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes)
     mjx_impl: str = "jax"
-    # planar step as: "pallas" (one Pallas kernel a substep for all lanes; on a CPU it runs in
-    # Pallas's slow interpreter, for tests), "xla" (elementwise XLA ops), "auto" (pallas on a GPU)
+    # planar physics as: "xla" (elementwise XLA ops), Pallas kernels over all lanes, one a
+    # "substep" or one a "control_step" (the controller and all substeps; on a CPU kernels run in
+    # Pallas's slow interpreter, for tests), or "auto" (control_step on a GPU, else xla)
     planar_kernel: str = "auto"
     warp_max_lanes: int = 8192  # Warp backend: lanes one program may run (its contact pool's size)
 
@@ -174,8 +175,8 @@ class EnvConfig:
         _check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
         _check(self.mjx_impl in ("jax", "warp", "planar"),
                f"mjx_impl must be 'jax', 'warp' or 'planar', got {self.mjx_impl!r}")
-        _check(self.planar_kernel in ("auto", "pallas", "xla"),
-               f"planar_kernel must be 'auto', 'pallas' or 'xla', got {self.planar_kernel!r}")
+        _check(self.planar_kernel in ("auto", "xla", "substep", "control_step"),
+               f"planar_kernel must be 'auto', 'xla', 'substep' or 'control_step', got {self.planar_kernel!r}")
         _check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")
         if self.mjx_impl == "warp":
             from mujoco.mjx.warp import WARP_INSTALLED

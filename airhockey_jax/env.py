@@ -34,6 +34,7 @@ from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig, t
 from airhockey_jax.table import make_model, put_mjx_model
 
 N_OBS = 6  # (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame
+_CARRY_ROWS = 33  # a substep's carry as kernel rows: qpos, qvel, qacc_warmstart, M (9), bias, qd_filt
 
 
 @chex.dataclass
@@ -113,14 +114,16 @@ class AirHockeyEnv:
         self.mj_model = make_model(cfg)
         impl = "jax" if cfg.mjx_impl == "planar" else cfg.mjx_impl  # planar: reset state from MJX's JAX data
         self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations, impl)
-        self.planar_model = self._planar_step = None
+        self.planar_model = self._planar_step = self._control_kernel = None
         if cfg.mjx_impl == "planar":
             self.planar_model = pm = planar.PlanarModel.from_mj_model(self.mj_model, cfg.table.mjx_ls_iterations)
             gpu = jax.default_backend() == "gpu"
-            if cfg.planar_kernel == "pallas" or (cfg.planar_kernel == "auto" and gpu):
-                self._planar_step = planar.kernel_step(pm, interpret=not gpu)
-            else:
-                self._planar_step = functools.partial(planar.step, pm)
+            kernel = ("control_step" if gpu else "xla") if cfg.planar_kernel == "auto" else cfg.planar_kernel
+            self._planar_step = (planar.kernel_step(pm, interpret=not gpu) if kernel == "substep"
+                                 else functools.partial(planar.step, pm))
+            if kernel == "control_step":
+                n_in, n_out = _CARRY_ROWS + 9 * cfg.n_substeps, _CARRY_ROWS
+                self._control_kernel = planar.lanes_kernel(self._control_step_rows, n_in, n_out, interpret=not gpu)
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
         q0 = self.home_q if cfg.arm.initial_joint_pos_rad is None else np.asarray(cfg.arm.initial_joint_pos_rad)
         d = mujoco.MjData(self.mj_model)  # initial kinematics and mass matrix from plain MuJoCo
@@ -210,6 +213,41 @@ class AirHockeyEnv:
         qd_filt = k * phys.qvel[:3] + (1.0 - k) * qd_filt
         return (phys, qd_filt), None
 
+    def _substep_rows(self, carry: list, command: list) -> list:
+        """`_substep` on per-lane rows, planar physics (the control-step kernel's loop body):
+        carry = qpos, qvel, qacc_warmstart (6 each), M (9), bias (3), qd_filt (3);
+        command = q_d, qd_d, qdd_d (3 each)."""
+        arm = self.cfg.arm
+        qpos, qvel, warm = carry[0:6], carry[6:12], carry[12:18]
+        mass, bias, qd_filt = [carry[18:21], carry[21:24], carry[24:27]], carry[27:30], carry[30:33]
+        tau = arm_lib.joint_torque_rows(qpos[:3], qd_filt, command[0:3], command[3:6], command[6:9], mass, bias, arm)
+        qpos, qvel, qacc, mass, bias = planar._step_fields(self.planar_model, qpos, qvel, warm, tau)
+        k = arm.velocity_filter_new
+        qd_filt = [k * v + (1.0 - k) * f for v, f in zip(qvel[:3], qd_filt)]
+        return qpos + qvel + qacc + [v for row in mass for v in row] + bias + qd_filt
+
+    def _control_step_rows(self, x_ref) -> list:
+        """The control-step kernel: all substeps of a block of lanes, rows `_CARRY_ROWS` of
+        carry then 9 of command per substep."""
+        carry = [x_ref[i, :] for i in range(_CARRY_ROWS)]
+        dtype, shape = carry[0].dtype, carry[0].shape
+
+        def body(k, carry):
+            command = [x_ref[_CARRY_ROWS + 9 * k + j, :] for j in range(9)]
+            return [jnp.broadcast_to(jnp.asarray(v, dtype), shape) for v in self._substep_rows(carry, command)]
+
+        return jax.lax.fori_loop(0, self.cfg.n_substeps, body, carry)
+
+    def _control_step_physics(self, physics: PhysicsState, qd_filt, command):
+        """All substeps of a control step as one kernel call (`env.planar_kernel=control_step`)."""
+        p = physics
+        x = jnp.concatenate([p.qpos, p.qvel, p.qacc_warmstart, p.arm_mass.reshape(9), p.arm_bias, qd_filt,
+                             jnp.stack(command, axis=1).reshape(-1)])
+        y = self._control_kernel(x)
+        physics = PhysicsState(qpos=y[0:6], qvel=y[6:12], qacc_warmstart=y[12:18], arm_mass=y[18:27].reshape(3, 3),
+                               arm_bias=y[27:30])
+        return physics, y[30:33]
+
     def joint_commands(self, plan: primitives.Plan):
         """(q_d, qd_d, qdd_d), each (n_substeps, 3), and the plan after the control step: the
         spline and its IK depend on time only, so all substeps' commands are one batch, computed
@@ -229,9 +267,12 @@ class AirHockeyEnv:
         changed = action != state.action
         plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)
         command, plan = self.joint_commands(plan)
-        (physics, qd_filt), _ = jax.lax.scan(
-            self._substep, (state.physics, state.qd_filt), command, unroll=self.cfg.substep_unroll,
-        )
+        if self._control_kernel is not None:
+            physics, qd_filt = self._control_step_physics(state.physics, state.qd_filt, command)
+        else:
+            (physics, qd_filt), _ = jax.lax.scan(
+                self._substep, (state.physics, state.qd_filt), command, unroll=self.cfg.substep_unroll,
+            )
         state = EnvState(physics=physics, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
         obs = self.observation(state)
         reward, success, dist = self.reward(obs)

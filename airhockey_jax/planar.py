@@ -681,57 +681,82 @@ def step(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
     return vec(qpos_l), vec(qvel_l), vec(qacc), jnp.stack([vec(row) for row in arm_mass]), vec(bias)
 
 
-# ------------------------------------------------------------------- one kernel a substep
-N_IN, N_OUT = 21, 30  # kernel rows: qpos, qvel, qacc_warmstart (6 each), ctrl (3) -> qpos, qvel, qacc, M (9), bias
-ROWS = 32  # both padded to a power of two (Triton's block shapes)
+# ------------------------------------------------------------------------ Pallas kernels
+ROWS = 32  # kernel rows are padded to a multiple of this (Triton's block shapes are powers of two)
 BLOCK_LANES = 128  # lanes per kernel program
 
 
-def _kernel(pm: PlanarModel, x_ref, o_ref):
-    x = [x_ref[i, :] for i in range(N_IN)]
-    qpos, qvel, qacc, arm_mass, bias = _step_fields(pm, x[0:6], x[6:12], x[12:18], x[18:21])
-    out = qpos + qvel + qacc + [v for row in arm_mass for v in row] + bias
-    out += [ZERO] * (ROWS - N_OUT)
-    for i, v in enumerate(out):
-        o_ref[i, :] = jnp.broadcast_to(jnp.asarray(v, x[0].dtype), x[0].shape)
+def _pad_rows(n: int) -> int:
+    rows = ROWS
+    while rows < n:
+        rows *= 2
+    return rows
 
 
-def _lanes_call(pm: PlanarModel, interpret: bool, x):
-    """`step` of all lanes of `x` (lanes, N_IN) as one Pallas kernel (lanes on the minor axis)."""
+def _lanes_call(body, n_in: int, n_out: int, interpret: bool, x):
+    """`body(x_ref) -> n_out rows` for all lanes of `x` (lanes, n_in) as one Pallas kernel:
+    lanes on the minor axis, `BLOCK_LANES` a program; `body` reads rows `x_ref[i, :]`."""
     from jax.experimental import pallas as pl
 
     n = x.shape[0]
     padded = -(-n // BLOCK_LANES) * BLOCK_LANES
-    xt = jnp.pad(jnp.pad(x, ((0, padded - n), (0, 0)), mode="edge"), ((0, 0), (0, ROWS - N_IN))).T
-    spec = pl.BlockSpec((ROWS, BLOCK_LANES), lambda i: (0, i))
-    y = pl.pallas_call(functools.partial(_kernel, pm), out_shape=jax.ShapeDtypeStruct((ROWS, padded), x.dtype),
-                       grid=(padded // BLOCK_LANES,), in_specs=[spec], out_specs=spec, interpret=interpret)(xt)
-    return y.T[:n, :N_OUT]
+    rin, rout = _pad_rows(n_in), _pad_rows(n_out)
+    xt = jnp.pad(jnp.pad(x, ((0, padded - n), (0, 0)), mode="edge"), ((0, 0), (0, rin - n_in))).T
+
+    def kernel(x_ref, o_ref):
+        shape = x_ref[0, :].shape
+        for i, v in enumerate(body(x_ref)):
+            o_ref[i, :] = jnp.broadcast_to(jnp.asarray(v, x.dtype), shape)
+        for i in range(n_out, rout):
+            o_ref[i, :] = jnp.zeros(shape, x.dtype)
+
+    spec = lambda rows: pl.BlockSpec((rows, BLOCK_LANES), lambda i: (0, i))
+    y = pl.pallas_call(kernel, out_shape=jax.ShapeDtypeStruct((rout, padded), x.dtype), grid=(padded // BLOCK_LANES,),
+                       in_specs=[spec(rin)], out_specs=spec(rout), interpret=interpret)(xt)
+    return y.T[:n, :n_out]
+
+
+def lanes_kernel(body, n_in: int, n_out: int, interpret: bool = False):
+    """A one-lane function (n_in,) -> (n_out,) whose `vmap` is one Pallas kernel over every lane
+    of the batch: `body(x_ref)` returns the n_out output rows of a block of lanes. Nested vmaps
+    are folded into one lane axis (`custom_vmap`), so the kernel is launched once whatever the
+    batch's structure. `interpret` runs it in Pallas's interpreter (CPU tests)."""
+    from jax.custom_batching import custom_vmap
+
+    @custom_vmap
+    def lanes(x):  # (n, n_in) -> (n, n_out)
+        return _lanes_call(body, n_in, n_out, interpret, x)
+
+    @lanes.def_vmap
+    def _lanes_vmap(axis_size, in_batched, x):  # (b, n, n_in): fold b into the lanes
+        b, n = x.shape[:2]
+        return lanes(x.reshape(b * n, n_in)).reshape(b, n, n_out), True
+
+    @custom_vmap
+    def one(x):
+        return lanes(x[None])[0]
+
+    @one.def_vmap
+    def _one_vmap(axis_size, in_batched, x):
+        return lanes(x), True
+
+    return one
+
+
+STEP_IN, STEP_OUT = 21, 30  # qpos, qvel, qacc_warmstart (6 each), ctrl (3) -> qpos, qvel, qacc, M (9), bias (3)
+
+
+def step_rows(pm: PlanarModel, x_ref):
+    """`step` on the rows of a kernel block (`STEP_IN` in, `STEP_OUT` out)."""
+    x = [x_ref[i, :] for i in range(STEP_IN)]
+    qpos, qvel, qacc, arm_mass, bias = _step_fields(pm, x[0:6], x[6:12], x[12:18], x[18:21])
+    return qpos + qvel + qacc + [v for row in arm_mass for v in row] + bias
 
 
 @functools.lru_cache(maxsize=16)
 def kernel_step(pm: PlanarModel, interpret: bool = False):
-    """`step` for one lane whose `vmap` is one Pallas kernel over every lane of the batch
-    (nested vmaps are flattened into one lane axis), so a substep is a single GPU launch.
-    `interpret` runs the kernel in Pallas's interpreter (CPU tests)."""
-    from jax.custom_batching import custom_vmap
-
-    @custom_vmap
-    def lanes(x):  # (n, N_IN) -> (n, N_OUT)
-        return _lanes_call(pm, interpret, x)
-
-    @lanes.def_vmap
-    def _lanes_vmap(axis_size, in_batched, x):  # (b, n, N_IN): fold b into the lanes
-        b, n = x.shape[:2]
-        return lanes(x.reshape(b * n, N_IN)).reshape(b, n, N_OUT), True
-
-    @custom_vmap
-    def one(x):  # (N_IN,) -> (N_OUT,)
-        return lanes(x[None])[0]
-
-    @one.def_vmap
-    def _one_vmap(axis_size, in_batched, x):  # (b, N_IN)
-        return lanes(x), True
+    """`step` for one lane whose `vmap` is one Pallas kernel over all lanes (`lanes_kernel`)."""
+    one = lanes_kernel(functools.partial(step_rows, pm), STEP_IN, STEP_OUT, interpret)
 
     def run(qpos, qvel, qacc_warmstart, ctrl):
         y = one(jnp.concatenate([qpos, qvel, qacc_warmstart, ctrl]))

@@ -96,7 +96,7 @@ env:
   time_limit_s: 2.0
   substep_unroll: 1
   mjx_impl: jax  # warp: MJX's MuJoCo Warp backend (pip install warp-lang); planar: planar.py, MJX's step ported to this model; README
-  planar_kernel: auto  # planar step as one Pallas kernel a substep (pallas), XLA ops (xla), or pallas on a GPU (auto)
+  planar_kernel: auto  # planar physics as XLA ops (xla), one Pallas kernel a substep or a control_step; auto: control_step on a GPU
   warp_max_lanes: 8192
 agent:
   encoder:
