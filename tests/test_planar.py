@@ -98,3 +98,32 @@ def test_planar_env_runs_the_jax_backends_episodes(env, env_cfg):
     np.testing.assert_array_equal(b["valid"], a["valid"])
     np.testing.assert_array_equal(b["success"], a["success"])
     np.testing.assert_allclose(b["obs"], a["obs"], atol=2e-4)
+
+
+def test_planar_kernels_compute_the_xla_ops_results(env_cfg):
+    """The Pallas kernels (run in Pallas's interpreter on the CPU) give the elementwise XLA
+    path's results bit for bit: one kernel a substep under one and two nested vmaps (folded
+    into one lane axis), and one kernel a control step over 12 control steps of 4 launches."""
+    m = make_model(env_cfg)
+    pm = planar.PlanarModel.from_mj_model(m, env_cfg.table.mjx_ls_iterations)
+    q, qd, warm, ctrl = (jnp.asarray(a, jnp.float32) for a in _states(m, n_each=2))
+    ref = jax.jit(jax.vmap(lambda *a: planar.step(pm, *a)))(q, qd, warm, ctrl)
+    kernel = planar.kernel_step(pm, interpret=True)
+    flat = jax.jit(jax.vmap(kernel))(q, qd, warm, ctrl)
+    nested = jax.jit(jax.vmap(jax.vmap(kernel)))(*(a.reshape((2, 5) + a.shape[1:]) for a in (q, qd, warm, ctrl)))
+    for r, f, n in zip(ref, flat, nested):
+        np.testing.assert_array_equal(f, r)
+        np.testing.assert_array_equal(n.reshape(r.shape), r)
+
+    xy = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
+    v = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
+
+    def episodes(kernel):
+        e = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="planar", planar_kernel=kernel))
+        run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=12)
+        return jax.device_get(jax.jit(jax.vmap(run))(xy, v))
+
+    a, b = episodes("xla"), episodes("control_step")
+    assert a["valid"].all() and np.abs(a["obs"][:, -1] - a["obs"][:, 0]).max() > 0.05  # the arm and pucks moved
+    for k in ("obs", "qpos_arm", "reward"):
+        np.testing.assert_array_equal(b[k], a[k])
