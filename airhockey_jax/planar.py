@@ -145,6 +145,7 @@ class PlanarModel:
     elliptic: bool
     warmstart: bool
     refsafe: bool
+    nearest_rims: bool  # the 6 rim pairs are alike: constrain only the nearest two (`contacts`)
 
     @classmethod
     def from_mj_model(cls, m: mujoco.MjModel, ls_iterations: int | None = None) -> "PlanarModel":
@@ -219,6 +220,9 @@ class PlanarModel:
             elliptic=bool(elliptic),
             warmstart=not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_WARMSTART,
             refsafe=not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE,
+            nearest_rims=all(len({tuple(np.ravel(x[p])) for p in range(6)}) == 1 for x in
+                             (m.pair_dim, m.pair_friction, m.pair_solref, m.pair_solimp,
+                              np.array([inv[m.geom_bodyid[g1]] + inv[m.geom_bodyid[g2]] for g1, g2 in pair_geoms]))),
         )
 
 
@@ -262,14 +266,42 @@ def arm_mass_matrix(pm: PlanarModel, q):
     return mass
 
 
+def _zx(r):
+    """z x r for a planar vector r."""
+    return (_neg([r[1]])[0], r[0])
+
+
 def arm_bias(pm: PlanarModel, q, qd):
-    """Coriolis and centrifugal forces c(q, qd) = dM/dt qd - dT/dq of the arm (3 N m), with
-    dT/dq_i = 0.5 qd' (dM/dq_i) qd; forward-mode derivatives only, so it stays elementwise."""
-    mass_of = lambda *q_: tuple(tuple(row) for row in arm_mass_matrix(pm, list(q_)))
-    ones = lambda i: tuple(jnp.ones_like(q[k]) if k == i else jnp.zeros_like(q[k]) for k in range(3))
-    _, mdot = jax.jvp(mass_of, tuple(q), tuple(qd))
-    dtdq = [0.5 * _dot(qd, _matvec(jax.jvp(mass_of, tuple(q), ones(i))[1], qd)) for i in range(3)]
-    return [_dot(mdot[i], qd) - dtdq[i] for i in range(3)]
+    """Coriolis and centrifugal forces of the arm (3 N m), MJX's RNE with qdd = 0 for the planar
+    chain: c_i = sum over bodies k >= i of m_k (z x (r_k - a_i)) . acc_k, with acc_k the
+    acceleration of body k's centre of mass r_k at zero joint acceleration,
+    acc(p) = sum_{i <= k} qd_i z x (v(p) - v(a_i)). Angular accelerations are zero, and the
+    gyroscopic torques w x I w are normal to the hinges, so they add nothing."""
+    anchors, rots, _ = arm_frames(pm, q)
+    coms = []
+    for k in range(3):
+        c, s = rots[k]
+        cx, cy = pm.body_com[k]
+        coms.append((anchors[k][0] + c * cx - s * cy, anchors[k][1] + s * cx + c * cy))
+
+    def vel(p, k):  # velocity of point p fixed to body k
+        terms = [tuple(qd[i] * z for z in _zx((p[0] - anchors[i][0], p[1] - anchors[i][1]))) for i in range(k + 1)]
+        return (_sum(t[0] for t in terms), _sum(t[1] for t in terms))
+
+    v_anchor = [(ZERO, ZERO)] + [vel(anchors[i], i - 1) for i in range(1, 3)]
+    acc = []
+    for k in range(3):
+        v = vel(coms[k], k)
+        terms = [tuple(qd[i] * z for z in _zx((v[0] - v_anchor[i][0], v[1] - v_anchor[i][1]))) for i in range(k + 1)]
+        acc.append((_sum(t[0] for t in terms), _sum(t[1] for t in terms)))
+    bias = []
+    for i in range(3):
+        terms = []
+        for k in range(i, 3):
+            jx, jy = _zx((coms[k][0] - anchors[i][0], coms[k][1] - anchors[i][1]))
+            terms.append(pm.body_mass[k] * (jx * acc[k][0] + jy * acc[k][1]))
+        bias.append(_sum(terms))
+    return bias
 
 
 def mass_matrix(pm: PlanarModel, arm_mass):
@@ -301,16 +333,30 @@ def _sphere_sphere(p1, r1, p2, r2):
 
 
 def contacts(pm: PlanarModel, puck, mallet):
-    """(dist, point, normal) of the 7 pairs: puck-rim (MJX's sphere-capsule) and puck-mallet.
-    The normal points from the puck to the other geom."""
-    out = []
+    """(pair, dist, point, normal) of the contacts to constrain, the normal pointing from the
+    puck to the other geom: puck-rim (MJX's sphere-capsule) and puck-mallet (sphere-sphere).
+
+    With `PlanarModel.nearest_rims` only the nearest two rims are kept (pair = the first rim's,
+    all rim pairs being alike). That is exact: the puck cannot touch three rims at once (the
+    goal mouth is wider than the puck), and a contact that does not touch has zero rows, which
+    carry no force and no cost."""
+    rims = []
     for (a, b), rad in zip(pm.rim_segments, pm.rim_radius):
         abx, aby = b[0] - a[0], b[1] - a[1]
         t = ((puck[0] - a[0]) * abx + (puck[1] - a[1]) * aby) / (abx * abx + aby * aby + 1e-6)
         t = jnp.clip(t, 0.0, 1.0)
-        out.append(_sphere_sphere(puck, pm.puck_radius, (a[0] + t * abx, a[1] + t * aby), rad))
-    out.append(_sphere_sphere(puck, pm.puck_radius, mallet, pm.mallet_radius))
-    return out
+        rims.append(_sphere_sphere(puck, pm.puck_radius, (a[0] + t * abx, a[1] + t * aby), rad))
+    if pm.nearest_rims:
+        pick = lambda c, x, y: jax.tree.map(lambda u, v: jnp.where(c, u, v), x, y)
+        first, second = pick(rims[1][0] < rims[0][0], rims[1], rims[0]), pick(rims[1][0] < rims[0][0], rims[0], rims[1])
+        for r in rims[2:]:
+            closer, between = r[0] < first[0], r[0] < second[0]
+            second = pick(closer, first, pick(between, r, second))
+            first = pick(closer, r, first)
+        rims = [(0,) + first, (0,) + second]
+    else:
+        rims = [(p,) + r for p, r in enumerate(rims)]
+    return rims + [(6,) + _sphere_sphere(puck, pm.puck_radius, mallet, pm.mallet_radius)]
 
 
 # ---------------------------------------------------------------------------- constraints
@@ -382,7 +428,7 @@ def constraint_rows(pm: PlanarModel, qpos, qvel, anchors, mallet):
         J[i] = sign
         rows.append(_row(pm, J, qvel, pm.dof_invweight[i], pm.jnt_solref[i], pm.jnt_solimp[i], pos, pos * active))
     puck = (qpos[3], qpos[4])
-    for p, (dist, cpos, (nx, ny)) in enumerate(contacts(pm, puck, mallet)):
+    for p, dist, cpos, (nx, ny) in contacts(pm, puck, mallet):
         active = dist < 0
         # translation Jacobian (x, y) of the contact point on the puck: slides, then yaw about
         # the puck centre; on the mallet (link_3): hinges about the arm's anchors
@@ -478,30 +524,21 @@ def _update_gradient(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx) -> _Ctx:
     """MJX's `solver._update_gradient` (Newton): grad = M qacc - qfrc_smooth - qfrc_constraint,
     Mgrad = H^-1 grad with H = M + J' (D active + cone Hessians) J."""
     grad = [_sum([a, _neg([s])[0], _neg([f])[0]]) for a, s, f in zip(ctx.Ma, qfrc_smooth, ctx.qfrc_constraint)]
-    h = [[[mass[i][j]] for j in range(6)] for i in range(6)]
+    h = [[[mass[i][j]] for j in range(6)] for i in range(6)]  # upper triangle (j >= i), mirrored
     for row, act in zip(rows, ctx.active):
         w = row.D * act
         for i in range(6):
-            for j in range(6):
+            for j in range(i, 6):
                 if not (_is_zero(row.J[i]) or _is_zero(row.J[j])):
                     h[i][j].append(row.J[i] * row.J[j] * w)
     for c, (u0, u1, middle, bottom, (h00, h01, h11)) in zip(cones, ctx.cone):
-        wn, wt = c.n.D * bottom, c.t.D * bottom
+        wn, wt = c.n.D * bottom + h00, c.t.D * bottom + h11
         for i in range(6):
-            for j in range(6):
+            for j in range(i, 6):
                 ni, nj, ti, tj = c.n.J[i], c.n.J[j], c.t.J[i], c.t.J[j]
-                terms = []
-                if not (_is_zero(ni) or _is_zero(nj)):
-                    terms.append(ni * nj * (wn + h00))
-                if not (_is_zero(ti) or _is_zero(tj)):
-                    terms.append(ti * tj * (wt + h11))
-                if not (_is_zero(ni) or _is_zero(tj)):
-                    terms.append(ni * tj * h01)
-                if not (_is_zero(ti) or _is_zero(nj)):
-                    terms.append(ti * nj * h01)
-                h[i][j].extend(terms)
-    hs = [[_sum(h[i][j]) for j in range(6)] for i in range(6)]
-    sym = [[ZERO if _is_zero(hs[i][j]) and _is_zero(hs[j][i]) else (hs[i][j] + hs[j][i]) * 0.5 for j in range(6)] for i in range(6)]
+                cross = _sum([_mul(ni, tj), _mul(ti, nj)])
+                h[i][j].extend([_mul(_mul(ni, nj), wn), _mul(_mul(ti, tj), wt), _mul(cross, h01)])
+    sym = [[_sum(h[min(i, j)][max(i, j)]) for j in range(6)] for i in range(6)]
     return dataclasses.replace(ctx, grad=grad, Mgrad=_cho_solve(_cholesky(sym), grad))
 
 
@@ -618,13 +655,11 @@ def solve(pm: PlanarModel, rows, cones, mass, qfrc_smooth, qacc_smooth, qacc_war
     """MJX's `solver.solve` (Newton): qacc, from the warm start or qacc_smooth, whichever costs
     less, then `iterations` Newton steps with MJX's stopping rule."""
     args = (pm, rows, cones, mass, qfrc_smooth, qacc_smooth)
-    qacc = qacc_smooth
-    if pm.warmstart:
+    ctx = _context(*args, qacc_smooth)
+    if pm.warmstart:  # MJX then re-creates the context at the chosen qacc: the same numbers
         warm = _context(*args, qacc_warmstart)
-        smooth = _context(*args, qacc_smooth)
-        use_warm = warm.cost < smooth.cost
-        qacc = [jnp.where(use_warm, w, s) for w, s in zip(qacc_warmstart, qacc_smooth)]
-    ctx = _update_gradient(pm, rows, cones, mass, qfrc_smooth, _context(*args, qacc))
+        ctx = _select(warm.cost < ctx.cost, warm, ctx)
+    ctx = _update_gradient(pm, rows, cones, mass, qfrc_smooth, ctx)
     search = _neg(ctx.Mgrad)
     trace = jnp.maximum(mujoco.mjMINVAL, _sum([mass[i][i] for i in range(6)]))
     for it in range(pm.iterations):
