@@ -245,15 +245,21 @@ def arm_frames(pm: PlanarModel, q):
     return anchors, rots, mallet
 
 
-def arm_mass_matrix(pm: PlanarModel, q):
-    """The arm's (3, 3) block of M(q) (kg m^2) as a list-matrix: sum over distal bodies b of
-    m_b (r_b - a_i).(r_b - a_j) + I_b,zz."""
-    anchors, rots, _ = arm_frames(pm, q)
+def _centres_of_mass(pm: PlanarModel, anchors, rots):
+    """World xy of link_1..3's centres of mass from their frames (`arm_frames`)."""
     coms = []
     for k in range(3):
         c, s = rots[k]
         cx, cy = pm.body_com[k]
         coms.append((anchors[k][0] + c * cx - s * cy, anchors[k][1] + s * cx + c * cy))
+    return coms
+
+
+def arm_mass_matrix(pm: PlanarModel, q):
+    """The arm's (3, 3) block of M(q) (kg m^2) as a list-matrix: sum over distal bodies b of
+    m_b (r_b - a_i).(r_b - a_j) + I_b,zz."""
+    anchors, rots, _ = arm_frames(pm, q)
+    coms = _centres_of_mass(pm, anchors, rots)
     mass = [[ZERO] * 3 for _ in range(3)]
     for i in range(3):
         for j in range(i, 3):
@@ -278,11 +284,7 @@ def arm_bias(pm: PlanarModel, q, qd):
     acc(p) = sum_{i <= k} qd_i z x (v(p) - v(a_i)). Angular accelerations are zero, and the
     gyroscopic torques w x I w are normal to the hinges, so they add nothing."""
     anchors, rots, _ = arm_frames(pm, q)
-    coms = []
-    for k in range(3):
-        c, s = rots[k]
-        cx, cy = pm.body_com[k]
-        coms.append((anchors[k][0] + c * cx - s * cy, anchors[k][1] + s * cx + c * cy))
+    coms = _centres_of_mass(pm, anchors, rots)
 
     def vel(p, k):  # velocity of point p fixed to body k
         terms = [tuple(qd[i] * z for z in _zx((p[0] - anchors[i][0], p[1] - anchors[i][1]))) for i in range(k + 1)]
