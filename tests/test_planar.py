@@ -22,13 +22,14 @@ def _cone_cfg(env_cfg, cone):
 
 def _states(m, n_each=6, seed=0):
     """(qpos, qvel, qacc_warmstart, ctrl) batches: free motion, puck pressed into the mallet,
-    into a side rim, into a goal-side rim corner, and the elbow past its joint limit."""
+    into a side rim, into a goal-side rim's end by the mouth, into a table corner (a side and
+    a goal-side rim at once), and the elbow past its joint limit."""
     rng = np.random.default_rng(seed)
     d = mujoco.MjData(m)
     mallet = m.geom("mallet").id
     r_sum = m.geom_size[m.geom("puck").id, 0] + m.geom_size[mallet, 0]
     out = []
-    for kind in ("free", "mallet", "side_rim", "corner", "limit"):
+    for kind in ("free", "mallet", "side_rim", "mouth", "corner", "limit"):
         for i in range(n_each):
             q, qd = np.zeros(6), np.zeros(6)
             q[:3] = np.array([-1.16, 1.31, 1.31]) + rng.normal(0, 0.3, 3)
@@ -40,8 +41,10 @@ def _states(m, n_each=6, seed=0):
                 q[3:5] = d.geom_xpos[mallet, :2] + (r_sum - rng.uniform(0, 4e-3)) * np.array([np.cos(ang), np.sin(ang)])
             elif kind == "side_rim":
                 q[3:5] = rng.uniform(-0.9, 0.9), 0.519 - 0.0316 + rng.uniform(0, 3e-3)
-            elif kind == "corner":
+            elif kind == "mouth":
                 q[3:5] = 0.974 - 0.0316 + rng.uniform(0, 2e-3), 0.14 + rng.uniform(-0.02, 0.02)
+            elif kind == "corner":
+                q[3:5] = 0.974 - 0.0316 + rng.uniform(0, 2e-3), -(0.519 - 0.0316 + rng.uniform(0, 2e-3))
             elif kind == "limit":
                 q[1], q[3:5] = 1.8 + rng.uniform(0, 0.01), (0.3, 0.0)
             else:
@@ -67,10 +70,11 @@ def test_planar_step_is_mjx_step_in_float64(env_cfg, cone):
         qpos, qvel, qacc, arm_mass, arm_bias = jax.jit(jax.vmap(lambda *a: planar.step(pm, *a)))(q, qd, warm, ctrl)
         full_m = jax.vmap(lambda d: mjx.full_m(mx, d))(ref)
         dist = np.asarray(ref._impl.contact.dist)
-    n = len(q) // 5
-    touching = (dist < 0).any(-1)
-    assert not touching[:n].any() and touching[n : 4 * n].all()
-    assert ((q[4 * n :, 1] > m.jnt_range[1, 1])).all()
+    n = len(q) // 6
+    touching = (dist < 0).sum(-1)
+    assert not touching[:n].any() and (touching[n : 4 * n] >= 1).all() and (touching[4 * n : 5 * n] == 2).all()
+    assert ((q[5 * n :, 1] > m.jnt_range[1, 1])).all()
+    assert pm.nearest_rims  # all rim pairs alike: only the nearest two are constrained
     assert qacc.dtype == jnp.float64
     np.testing.assert_allclose(arm_mass, full_m[:, :3, :3], rtol=1e-12)
     np.testing.assert_allclose(arm_bias, ref.qfrc_bias[:, :3], rtol=1e-9, atol=1e-12)
@@ -110,7 +114,7 @@ def test_planar_kernels_compute_the_xla_ops_results(env_cfg):
     ref = jax.jit(jax.vmap(lambda *a: planar.step(pm, *a)))(q, qd, warm, ctrl)
     kernel = planar.kernel_step(pm, interpret=True)
     flat = jax.jit(jax.vmap(kernel))(q, qd, warm, ctrl)
-    nested = jax.jit(jax.vmap(jax.vmap(kernel)))(*(a.reshape((2, 5) + a.shape[1:]) for a in (q, qd, warm, ctrl)))
+    nested = jax.jit(jax.vmap(jax.vmap(kernel)))(*(a.reshape((2, -1) + a.shape[1:]) for a in (q, qd, warm, ctrl)))
     for r, f, n in zip(ref, flat, nested):
         np.testing.assert_array_equal(f, r)
         np.testing.assert_array_equal(n.reshape(r.shape), r)
