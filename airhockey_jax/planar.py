@@ -1,26 +1,29 @@
 """The table's physics step written for this model: MJX's JAX pipeline, specialised.
 
-`step(model, physics, ctrl)` computes what `mjx.step` computes for the MJCF of `table.py`, with
-the same equations, the same solver and the same arithmetic (float32, or float64 with jax_enable_x64), but written for exactly
-this model: 6 planar dofs (3 arm hinges, puck slide x, slide y, yaw) and 7 contact pairs (puck
-vs 6 rim capsules and vs the mallet sphere). Every quantity is a per-lane scalar and every
-matrix a Python list of scalars whose structural zeros (the arm and puck blocks of M, the rim
-rows' arm entries) are Python `0.0` and drop out when traced. Under `vmap` the substep is
-elementwise over lanes, so XLA fuses it into a few kernels instead of MJX's generic pipeline
-of scatters, gathers, small matmuls and a Cholesky library call (about 150 kernels a substep on
-an H100). `tests/test_planar.py` checks each stage and whole episodes against `mjx.step`.
+`step(model, qpos, qvel, qacc_warmstart, ctrl)` computes what `mjx.step` computes for the
+MJCF of `table.py`, with the same equations, solver and arithmetic (float32, or float64 with
+jax_enable_x64), written for exactly this model: 6 planar dofs (3 arm hinges, puck slide x,
+slide y, yaw) and 7 contact pairs (puck vs 6 rim capsules and vs the mallet sphere). Every
+quantity is a per-lane scalar and every matrix a Python list of scalars whose structural zeros
+(the arm and puck blocks of M, the rim rows' arm entries) are Python `0.0` and drop out when
+traced, so under `vmap` a step is elementwise over lanes. `lanes_kernel` runs such a per-lane
+function as one Pallas kernel over all lanes (one launch a substep, or a control step in
+`env.py`), instead of MJX's generic pipeline of scatters, gathers, small matmuls and a
+Cholesky library call (about 150 kernels a substep on an H100). `tests/test_planar.py` checks
+each stage against `mjx.step` in float64, whole episodes in float32, and the kernels.
 
 What it computes, in MJX's order (`mujoco/mjx/_src/{smooth,constraint,solver,forward}.py`):
 
 * kinematics of the planar chain; M(q) = sum_b m_b (r_b - a_i).(r_b - a_j) + I_b,zz over the
   bodies b distal to joints i, j (a_i the joint anchors, r_b the centres of mass); the bias
-  forces c(q, qd) = dM/dt qd - dT/dq (Coriolis and centrifugal; gravity is along the hinge
-  axes and normal to the slides, so it adds nothing); damping -b qd; motor torques clipped to
-  ctrlrange; qacc_smooth = M^-1 (qfrc_passive - qfrc_bias + qfrc_actuator);
+  forces by the chain's RNE at zero joint acceleration (Coriolis and centrifugal; gravity is
+  along the hinge axes and normal to the slides, so it adds nothing); damping -b qd; motor
+  torques clipped to ctrlrange; qacc_smooth = M^-1 (qfrc_passive - qfrc_bias + qfrc_actuator);
 * collision: sphere-capsule (puck-rim) and sphere-sphere (puck-mallet) distance, point and
-  frame as MJX's `collision_primitive`; the frame's second tangent is vertical, where no dof
-  moves, so its rows are zero and are dropped (exact: they carry no force, and the pair's two
-  friction coefficients are equal, which `PlanarModel` checks);
+  frame as MJX's `collision_primitive`, for the nearest two rims and the mallet (`contacts`);
+  the frame's second tangent is vertical, where no dof moves, so its rows are zero and are
+  dropped (exact: they carry no force, and the pair's two friction coefficients are equal,
+  which `PlanarModel` checks);
 * constraint rows (joint limits, contacts; elliptic or pyramidal cone) with MJX's impedance
   d(r) from solimp, stiffness k = 1 / (d_max^2 tc^2 zeta^2) and damping b = 2 / (d_max tc)
   from solref, R = (1 - d) / d * invweight, aref = -b J qd - k d r;
@@ -462,12 +465,14 @@ def constraint_rows(pm: PlanarModel, qpos, qvel, anchors, mallet):
 # --------------------------------------------------------------------------------- solver
 @dataclasses.dataclass
 class _Ctx:
+    """MJX's solver `Context` for this model (list-vectors of per-lane values)."""
+
     qacc: list
     Ma: list
     jaref: list  # per quadratic row
     cjaref: list  # per cone: (n, t)
     active: list
-    cone: list  # per cone: (u0, u1, middle, hessian entries (h00, h01, h11))
+    cone: list  # per cone: (u0, u1, middle zone, bottom zone, cone Hessian entries (h00, h01, h11))
     qfrc_constraint: list
     cost: object
     prev_cost: object
@@ -610,7 +615,7 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search) -> _Ctx:
     hi, lo = where(lesser, p0, lo), where(lesser, lo, p0)
     swap = jnp.ones((), bool)
     in_bracket = lambda x, y: ((x < y) & (y < 0)) | ((x > y) & (y > 0))
-    for it in range(pm.ls_iterations):
+    for _ in range(pm.ls_iterations):
         run = swap & ~((jnp.abs(lo[2]) < gtol_accept) & (lo[1] < p0[1])) & ~((jnp.abs(hi[2]) < gtol_accept) & (hi[1] < p0[1]))
         lo_next = point(lo[0] - lo[2] / lo[3])
         hi_next = point(hi[0] - hi[2] / hi[3])
