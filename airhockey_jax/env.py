@@ -8,7 +8,8 @@
 batch of lanes and over conditions. One `step` is one 50 Hz control step: the action
 (0 = home, 1 = forward) re-plans the motion primitive if it changed, then 20 physics substeps at
 1 kHz each run the joint controller on the spline's IK command for that millisecond (all 20
-commands are computed first, as one batch) and step MJX.
+commands are computed first, as one batch) and step MJX (or `planar.py`'s port of its step,
+`EnvConfig.mjx_impl`).
 
 Episode end (all documented in the README): success (paper Eq. 2, first case); the time limit
 `EnvConfig.time_limit_s`; or the puck can no longer be reached: it left the table through a
@@ -221,7 +222,7 @@ class AirHockeyEnv:
         qpos, qvel, warm = carry[0:6], carry[6:12], carry[12:18]
         mass, bias, qd_filt = [carry[18:21], carry[21:24], carry[24:27]], carry[27:30], carry[30:33]
         tau = arm_lib.joint_torque_rows(qpos[:3], qd_filt, command[0:3], command[3:6], command[6:9], mass, bias, arm)
-        qpos, qvel, qacc, mass, bias = planar._step_fields(self.planar_model, qpos, qvel, warm, tau)
+        qpos, qvel, qacc, mass, bias = planar.step_fields(self.planar_model, qpos, qvel, warm, tau)
         k = arm.velocity_filter_new
         qd_filt = [k * v + (1.0 - k) * f for v, f in zip(qvel[:3], qd_filt)]
         return qpos + qvel + qacc + [v for row in mass for v in row] + bias + qd_filt

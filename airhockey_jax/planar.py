@@ -702,7 +702,7 @@ def forward(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
     return qacc, arm_mass, bias
 
 
-def _step_fields(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
+def step_fields(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
     """`step` on list-vectors of per-lane values (scalars, or vectors of lanes in the kernel)."""
     qacc, arm_mass, bias = forward(pm, qpos, qvel, qacc_warmstart, ctrl)
     qvel = [v + a * pm.timestep for v, a in zip(qvel, qacc)]
@@ -716,7 +716,7 @@ def step(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
     Returns (qpos', qvel', qacc, arm M(q) (3, 3), arm bias (3,)) as arrays; M and the bias
     are those of the forward pass at the step's start, as `mjx.step` leaves them in its Data.
     """
-    qpos_l, qvel_l, qacc, arm_mass, bias = _step_fields(pm, [qpos[i] for i in range(6)], [qvel[i] for i in range(6)],
+    qpos_l, qvel_l, qacc, arm_mass, bias = step_fields(pm, [qpos[i] for i in range(6)], [qvel[i] for i in range(6)],
                                                         [qacc_warmstart[i] for i in range(6)], [ctrl[i] for i in range(3)])
     f = lambda x: jnp.asarray(x, qpos.dtype)
     vec = lambda xs: jnp.stack([f(x) for x in xs])
@@ -791,7 +791,7 @@ STEP_IN, STEP_OUT = 21, 30  # qpos, qvel, qacc_warmstart (6 each), ctrl (3) -> q
 def step_rows(pm: PlanarModel, x_ref):
     """`step` on the rows of a kernel block (`STEP_IN` in, `STEP_OUT` out)."""
     x = [x_ref[i, :] for i in range(STEP_IN)]
-    qpos, qvel, qacc, arm_mass, bias = _step_fields(pm, x[0:6], x[6:12], x[12:18], x[18:21])
+    qpos, qvel, qacc, arm_mass, bias = step_fields(pm, x[0:6], x[6:12], x[12:18], x[18:21])
     return qpos + qvel + qacc + [v for row in arm_mass for v in row] + bias
 
 
