@@ -33,7 +33,6 @@ import numpy as np
 
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReservoirConfig
 from airhockey_jax.env import AirHockeyEnv, make_task
-from airhockey_jax import planar
 
 
 def _device() -> str:

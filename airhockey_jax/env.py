@@ -113,8 +113,9 @@ class AirHockeyEnv:
         cfg.validate()
         self.cfg = cfg
         self.mj_model = make_model(cfg)
-        impl = "jax" if cfg.mjx_impl == "planar" else cfg.mjx_impl  # planar: reset state from MJX's JAX data
-        self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations, impl)
+        # the MJX backend holding the initial data (planar steps on its own but resets from MJX's JAX data)
+        self.mjx_backend = "warp" if cfg.mjx_impl == "warp" else "jax"
+        self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations, self.mjx_backend)
         self.planar_model = self._planar_step = self._control_kernel = None
         if cfg.mjx_impl == "planar":
             self.planar_model = pm = planar.PlanarModel.from_mj_model(self.mj_model, cfg.table.mjx_ls_iterations)
@@ -176,7 +177,7 @@ class AirHockeyEnv:
         """`d` on the MJX backend. Warp's contact pool is shared by all lanes of a program:
         `warp_max_lanes` lanes of one contact per pair (the pairs are sphere-capsule and
         sphere-sphere, one contact each)."""
-        if self.cfg.mjx_impl in ("jax", "planar"):
+        if self.mjx_backend == "jax":
             return mjx.put_data(self.mj_model, d)
         return mjx.put_data(self.mj_model, d, impl="warp", naconmax=self.mj_model.npair * self.cfg.warp_max_lanes)
 
@@ -192,7 +193,7 @@ class AirHockeyEnv:
 
     def arm_mass_matrix(self, data: mjx.Data) -> jnp.ndarray:
         """The arm's (3, 3) block of the joint-space inertia matrix M(q), kg m^2."""
-        if self.cfg.mjx_impl in ("jax", "planar"):
+        if self.mjx_backend == "jax":
             return mjx.full_m(self.mjx_model, data)[:3, :3]
         low = jnp.zeros((self.mj_model.nv,) * 2).at[self._arm_m_rows, self._arm_m_cols].set(data._impl.M)
         return (low + jnp.tril(low, -1).T)[:3, :3]
@@ -205,7 +206,7 @@ class AirHockeyEnv:
         arm = self.cfg.arm
         q_d, qd_d, qdd_d = command
         tau = arm_lib.joint_torque(phys.qpos[:3], qd_filt, q_d, qd_d, qdd_d, phys.arm_mass, phys.arm_bias, arm)
-        if self.cfg.mjx_impl == "planar":
+        if self._planar_step is not None:
             qpos, qvel, qacc, arm_mass, arm_bias = self._planar_step(phys.qpos, phys.qvel, phys.qacc_warmstart, tau)
             phys = PhysicsState(qpos=qpos, qvel=qvel, qacc_warmstart=qacc, arm_mass=arm_mass, arm_bias=arm_bias)
         else:

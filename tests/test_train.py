@@ -284,6 +284,7 @@ def test_nan_blow_up_is_reported_and_not_written(tmp_path):
         ({"env": {"table": {"cone": "pyramidal"}}}, "pyramidal cone needs rim_friction <= 10"),
         ({"env": {"mjx_impl": "cuda"}}, "mjx_impl must be 'jax', 'warp' or 'planar'"),
         ({"env": {"mjx_impl": "warp", "warp_max_lanes": 0}}, "warp_max_lanes must be >= 1"),
+        ({"env": {"mjx_impl": "planar", "planar_kernel": "triton"}}, "planar_kernel must be"),
         ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
         ({"readout_variants": [{"name": "a"}, {"name": "a"}]}, "unique"),
         ({"readout_variants": [{"name": "x@y"}]}, "without '@'"),
