@@ -80,7 +80,7 @@ def _cholesky(a):
         d = a[j][j] - _sum(_mul(low[j][k], low[j][k]) for k in range(j))
         low[j][j] = jnp.sqrt(d)
         for i in range(j + 1, n):
-            s = _sum([a[i][j]] + [-_mul(low[i][k], low[j][k]) for k in range(j) if not _is_zero(_mul(low[i][k], low[j][k]))])
+            s = _sum([a[i][j]] + _neg([_mul(low[i][k], low[j][k]) for k in range(j)]))
             low[i][j] = ZERO if _is_zero(s) else s / low[j][j]
     return low
 
@@ -90,11 +90,11 @@ def _cho_solve(low, b):
     n = len(b)
     y = [ZERO] * n
     for i in range(n):
-        s = _sum([b[i]] + [-_mul(low[i][k], y[k]) for k in range(i) if not _is_zero(_mul(low[i][k], y[k]))])
+        s = _sum([b[i]] + _neg([_mul(low[i][k], y[k]) for k in range(i)]))
         y[i] = ZERO if _is_zero(s) else s / low[i][i]
     x = [ZERO] * n
     for i in reversed(range(n)):
-        s = _sum([y[i]] + [-_mul(low[k][i], x[k]) for k in range(i + 1, n) if not _is_zero(_mul(low[k][i], x[k]))])
+        s = _sum([y[i]] + _neg([_mul(low[k][i], x[k]) for k in range(i + 1, n)]))
         x[i] = ZERO if _is_zero(s) else s / low[i][i]
     return x
 
@@ -190,7 +190,14 @@ class PlanarModel:
         elliptic = m.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
         assert set(m.pair_dim) <= ({3} if elliptic else {1, 3})
         inv = m.body_invweight0[:, 0]
-        return cls(
+        pair = dict(  # per contact pair: rims, then the mallet
+            pair_friction=f(m.pair_friction[:, 0]),
+            pair_condim=tuple(int(c) for c in m.pair_dim),
+            pair_solref=tuple(f(r) for r in m.pair_solref),
+            pair_solimp=tuple(f(r) for r in m.pair_solimp),
+            pair_invweight=tuple(float(inv[m.geom_bodyid[g1]] + inv[m.geom_bodyid[g2]]) for g1, g2 in pair_geoms),
+        )
+        rest = dict(
             base_xy=f(m.body_pos[arm[0], :2]),
             body_pos=((0.0, 0.0),) + tuple(f(m.body_pos[b, :2]) for b in arm[1:]),
             body_mass=f(m.body_mass[arm]),
@@ -209,11 +216,6 @@ class PlanarModel:
             rim_radius=tuple(radii),
             puck_radius=float(m.geom_size[geom("puck"), 0]),
             mallet_radius=float(m.geom_size[mallet, 0]),
-            pair_friction=f(m.pair_friction[:, 0]),
-            pair_condim=tuple(int(c) for c in m.pair_dim),
-            pair_solref=tuple(f(r) for r in m.pair_solref),
-            pair_solimp=tuple(f(r) for r in m.pair_solimp),
-            pair_invweight=tuple(float(inv[m.geom_bodyid[g1]] + inv[m.geom_bodyid[g2]]) for g1, g2 in pair_geoms),
             timestep=float(m.opt.timestep),
             impratio=float(m.opt.impratio),
             tolerance=float(m.opt.tolerance),
@@ -223,15 +225,14 @@ class PlanarModel:
             elliptic=bool(elliptic),
             warmstart=not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_WARMSTART,
             refsafe=not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE,
-            nearest_rims=all(len({tuple(np.ravel(x[p])) for p in range(6)}) == 1 for x in
-                             (m.pair_dim, m.pair_friction, m.pair_solref, m.pair_solimp,
-                              np.array([inv[m.geom_bodyid[g1]] + inv[m.geom_bodyid[g2]] for g1, g2 in pair_geoms]))),
         )
+        rims_alike = all(len(set(v[:6])) == 1 for v in pair.values())
+        return cls(**pair, **rest, nearest_rims=rims_alike)
 
 
 # ------------------------------------------------------------------------ smooth dynamics
 def arm_frames(pm: PlanarModel, q):
-    """Joint anchors (3 xy), body rotations (3 of cos, sin) and the mallet centre (xy)."""
+    """Joint anchors (3 xy), centres of mass of link_1..3 (3 xy) and the mallet centre (xy)."""
     anchors, rots = [], []
     o, th = pm.base_xy, ZERO
     for k in range(3):
@@ -245,7 +246,7 @@ def arm_frames(pm: PlanarModel, q):
     c, s = rots[2]
     mx, my = pm.mallet_xy
     mallet = (anchors[2][0] + c * mx - s * my, anchors[2][1] + s * mx + c * my)
-    return anchors, rots, mallet
+    return anchors, _centres_of_mass(pm, anchors, rots), mallet
 
 
 def _centres_of_mass(pm: PlanarModel, anchors, rots):
@@ -258,11 +259,9 @@ def _centres_of_mass(pm: PlanarModel, anchors, rots):
     return coms
 
 
-def arm_mass_matrix(pm: PlanarModel, q):
+def arm_mass_matrix(pm: PlanarModel, anchors, coms):
     """The arm's (3, 3) block of M(q) (kg m^2) as a list-matrix: sum over distal bodies b of
-    m_b (r_b - a_i).(r_b - a_j) + I_b,zz."""
-    anchors, rots, _ = arm_frames(pm, q)
-    coms = _centres_of_mass(pm, anchors, rots)
+    m_b (r_b - a_i).(r_b - a_j) + I_b,zz (anchors a and centres of mass r from `arm_frames`)."""
     mass = [[ZERO] * 3 for _ in range(3)]
     for i in range(3):
         for j in range(i, 3):
@@ -280,14 +279,13 @@ def _zx(r):
     return (_neg([r[1]])[0], r[0])
 
 
-def arm_bias(pm: PlanarModel, q, qd):
+def arm_bias(pm: PlanarModel, qd, anchors, coms):
     """Coriolis and centrifugal forces of the arm (3 N m), MJX's RNE with qdd = 0 for the planar
     chain: c_i = sum over bodies k >= i of m_k (z x (r_k - a_i)) . acc_k, with acc_k the
     acceleration of body k's centre of mass r_k at zero joint acceleration,
     acc(p) = sum_{i <= k} qd_i z x (v(p) - v(a_i)). Angular accelerations are zero, and the
-    gyroscopic torques w x I w are normal to the hinges, so they add nothing."""
-    anchors, rots, _ = arm_frames(pm, q)
-    coms = _centres_of_mass(pm, anchors, rots)
+    gyroscopic torques w x I w are normal to the hinges, so they add nothing. Anchors a and
+    centres of mass r from `arm_frames`."""
 
     def vel(p, k):  # velocity of point p fixed to body k
         terms = [tuple(qd[i] * z for z in _zx((p[0] - anchors[i][0], p[1] - anchors[i][1]))) for i in range(k + 1)]
@@ -681,16 +679,15 @@ def solve(pm: PlanarModel, rows, cones, mass, qfrc_smooth, qacc_smooth, qacc_war
             new = _select(run, new, ctx)
         ctx = new
         search = _neg(ctx.Mgrad) if ctx.Mgrad is not None else search
-    qacc = ctx.qacc
-    return qacc
+    return ctx.qacc
 
 
 def forward(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
     """MJX's `forward` for this model: (qacc, arm M(q) block, arm bias forces), list-vectors."""
     q, qd = [qpos[i] for i in range(6)], [qvel[i] for i in range(6)]
-    anchors, _, mallet = arm_frames(pm, q[:3])
-    arm_mass = arm_mass_matrix(pm, q[:3])
-    bias = arm_bias(pm, q[:3], qd[:3])
+    anchors, coms, mallet = arm_frames(pm, q[:3])
+    arm_mass = arm_mass_matrix(pm, anchors, coms)
+    bias = arm_bias(pm, qd[:3], anchors, coms)
     mass = mass_matrix(pm, arm_mass)
     act = [jnp.clip(ctrl[i], lo, hi) for i, (lo, hi) in enumerate(pm.ctrl_range)] + [ZERO] * 3
     passive = [ZERO if b == 0.0 else -b * v for b, v in zip(pm.damping, qd)]
