@@ -312,8 +312,10 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
     f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, n_updates)), donate_argnums=0)
     t0 = time.perf_counter()
-    f = f.lower(state).compile()
-    compile_s = time.perf_counter() - t0
+    lowered = f.lower(state)  # tracing and lowering (Pallas Triton kernels may compile here, in Python)
+    lower_s = time.perf_counter() - t0
+    f = lowered.compile()
+    compile_s = time.perf_counter() - t0  # lowering and XLA's compile together
     t0 = time.perf_counter()
     state, _ = f(state)  # the first call also loads (Warp backend: compiles) the physics kernels
     jax.block_until_ready(state)
@@ -323,7 +325,7 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     jax.block_until_ready(m)
     dt = time.perf_counter() - t0
     steps = int(np.asarray(m["length"]).sum())  # control steps of the episodes (not padding)
-    return steps / dt, compile_s, dt / n_updates, first_s
+    return steps / dt, compile_s, dt / n_updates, first_s, lower_s
 
 
 def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrides=()):
@@ -423,8 +425,8 @@ def bench_levers(lanes: int, n_updates: int, n_neurons: int, only=None):
             row = {"variant": name, "xla_flags": flags, "overrides": overrides, "process_s": time.perf_counter() - t0}
             if proc.returncode == 0:
                 r = json.load(open(out))["rows"][0]
-                row.update(s_per_update=r["s_per_update"], compile_s=r["compile_s"], first_call_s=r["first_call_s"],
-                           agent_steps_per_s=r["agent_steps_per_s"])
+                row.update(s_per_update=r["s_per_update"], compile_s=r["compile_s"], lower_s=r["lower_s"],
+                           first_call_s=r["first_call_s"], agent_steps_per_s=r["agent_steps_per_s"])
             else:
                 row["error"] = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else f"rc {proc.returncode}"
         rows.append(row)
@@ -520,7 +522,7 @@ def main(argv=None):
                 row["mujoco_rollout_steps_per_s"] = bench_mujoco_rollout(n, args.steps, env_cfg)
                 row["python_loop_steps_per_s"], row["python_loop_capped"] = bench_python_loop(n, args.steps, env_cfg)
         else:
-            row["agent_steps_per_s"], row["compile_s"], row["s_per_update"], row["first_call_s"] = bench_agent(
+            row["agent_steps_per_s"], row["compile_s"], row["s_per_update"], row["first_call_s"], row["lower_s"] = bench_agent(
                 n, args.updates, args.neurons, args.set)
         rows.append(row)
         print(json.dumps(row), flush=True)
@@ -588,14 +590,14 @@ def _main_levers(args):
     base = next((r for r in rows if "s_per_update" in r), None)
     print(f"\n# speed levers at {lanes} lanes, {args.neurons} neurons, on {meta['device']}, commit {meta['commit']}, "
           f"{meta['date']}, jax {meta['jax']}")
-    print("| variant | s per update | speed-up vs first | compile s | whole paper est. s |")
-    print("|---|---|---|---|---|")
+    print("| variant | s per update | speed-up vs first | compile s | of which lowering s | whole paper est. s |")
+    print("|---|---|---|---|---|---|")
     for r in rows:
         if "s_per_update" not in r:
-            print(f"| {r['variant']} | failed: {r['error']} | | | |")
+            print(f"| {r['variant']} | failed: {r['error']} | | | | |")
             continue
         print(f"| {r['variant']} | {r['s_per_update']:.4g} | {base['s_per_update'] / r['s_per_update']:.3g} | "
-              f"{r['compile_s']:.3g} | {paper_estimate_s(r):.0f} |")
+              f"{r['compile_s']:.3g} | {r['lower_s']:.3g} | {paper_estimate_s(r):.0f} |")
     _write_json(args.json, meta, rows)
 
 
