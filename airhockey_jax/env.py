@@ -133,9 +133,9 @@ class AirHockeyEnv:
         mujoco.mj_forward(self.mj_model, d)
         self._data0 = self._put_data(d)
         self._targets, self._durations = primitives.targets(cfg.primitives)
-        # the Warp backend keeps MuJoCo's sparse mass matrix (lower triangle by rows); its arm block
-        self._arm_m_rows = np.repeat(np.arange(self.mj_model.nv), self.mj_model.M_rownnz)
-        self._arm_m_cols = np.asarray(self.mj_model.M_colind)
+        if self.mjx_backend == "warp":  # Warp keeps MuJoCo's sparse M (lower triangle by rows): its indices
+            self._arm_m_rows = np.repeat(np.arange(self.mj_model.nv), self.mj_model.M_rownnz)
+            self._arm_m_cols = np.asarray(self.mj_model.M_colind)
 
     # ------------------------------------------------------------------ reset
     def reset_to(self, puck_xy, puck_vxy):
