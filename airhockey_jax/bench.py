@@ -364,7 +364,9 @@ def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrid
     return rows
 
 
-# (name, config overrides, extra XLA flags): each lever on top of the previous ones unless noted.
+# (name, config overrides, extra XLA flags): each lever on top of the previous ones unless noted,
+# all on LEVER_BASE: MJX's JAX backend unless a variant names another (the default is "auto")
+LEVER_BASE = ["env.mjx_impl=jax"]
 CB_ALL = "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,CONDITIONAL,WHILE"
 CB_CONC = "--xla_gpu_command_buffer_scheduling_mode=CONCURRENT"
 _L0 = ["auto_reset=false", "env.table.solver_iterations=2", "agent.reservoir.scan_unroll=1", "env.table.mjx_ls_iterations=4"]
@@ -417,7 +419,7 @@ def bench_levers(lanes: int, n_updates: int, n_neurons: int, only=None):
             out = os.path.join(tmp, "r.json")
             cmd = [sys.executable, "-m", "airhockey_jax.bench", "agent", "--no-baselines", "--lanes", str(lanes),
                    "--updates", str(n_updates), "--neurons", str(n_neurons), "--json", out]
-            for o in overrides:
+            for o in LEVER_BASE + list(overrides):
                 cmd += ["--set", o]
             env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + flags).strip())
             t0 = time.perf_counter()
@@ -456,7 +458,7 @@ def substep_kernels(cfg: EnvConfig, lanes: int) -> dict:
         return sum(1 for m in ops if m and m.group(1) not in _NOT_KERNELS)
 
     command = lambda s: (s.qd_filt, s.qd_filt, s.qd_filt)  # stand-ins: the commands are the loop's inputs
-    if cfg.mjx_impl == "planar":
+    if env.cfg.mjx_impl == "planar":
         physics = lambda s: env._planar_step(s.physics.qpos, s.physics.qvel, s.physics.qacc_warmstart, s.qd_filt)[0]
     else:
         physics = lambda s: mjx.step(env.mjx_model, env.mjx_data(s.physics, s.qd_filt)).qpos
@@ -468,7 +470,7 @@ def _main_kernels(args):
     lanes = (args.lanes or [PAPER_LANES])[0]
     rows = []
     for i, (name, overrides, _) in enumerate(LEVERS):
-        env_overrides = [o for o in overrides if o.startswith("env.")]
+        env_overrides = [o for o in LEVER_BASE + list(overrides) if o.startswith("env.")]
         if (args.only and i not in args.only) or (not args.only and any(r["overrides"] == env_overrides for r in rows)):
             continue
         cfg = apply_overrides(EnvConfig(), AgentConfig(), env_overrides)[0]
@@ -539,7 +541,8 @@ def main(argv=None):
         at160 = [r for r in rows if r["lanes"] == PAPER_LANES]
         if at160:
             meta["paper_estimate_s"] = paper_estimate_s(at160[0])
-    print(f"\n# {args.mode} benchmark on {meta['device']}, commit {meta['commit']}, {meta['date']}, jax {meta['jax']}")
+    print(f"\n# {args.mode} benchmark on {meta['device']}, physics {meta['mjx_impl']}, commit {meta['commit']}, {meta['date']}, "
+          f"jax {meta['jax']}")
     cols = [k for k in rows[0] if k != "lanes"]
     print("| lanes | " + " | ".join(cols) + " |")
     print("|---" * (len(cols) + 1) + "|")
@@ -564,7 +567,8 @@ def _write_json(path, meta, rows) -> None:
 def _meta(args) -> dict:
     return {"mode": args.mode, "device": _device(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
             "jax": jax.__version__, "python": platform.python_version(), "steps_per_lane": args.steps,
-            "overrides": args.set, "xla_flags": os.environ.get("XLA_FLAGS", "")}
+            "overrides": args.set, "xla_flags": os.environ.get("XLA_FLAGS", ""),
+            "mjx_impl": apply_overrides(EnvConfig(), AgentConfig(), args.set)[0].resolve(jax.default_backend()).mjx_impl}
 
 
 def _main_scaling(args):

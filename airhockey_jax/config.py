@@ -150,14 +150,24 @@ class EnvConfig:
     time_limit_s: float = 2.0
     substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
     # physics step: "jax" (MJX's JAX pipeline), "warp" (MJX's MuJoCo Warp kernels, package
-    # warp-lang; 0.61x the JAX backend's speed on an H100 at 160 lanes) or "planar" (planar.py:
-    # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes)
-    mjx_impl: str = "jax"
+    # warp-lang; 0.61x the JAX backend's speed on an H100 at 160 lanes), "planar" (planar.py:
+    # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes;
+    # 17.9x the JAX backend on an H200 at 160 lanes, the paper's learning within its seeds'
+    # spread) or "auto" (planar on a GPU, jax elsewhere; `resolve` fixes it for a run)
+    mjx_impl: str = "auto"
     # planar physics as: "xla" (elementwise XLA ops), Pallas kernels over all lanes, one a
     # "substep" or one a "control_step" (the controller and all substeps; on a CPU kernels run in
     # Pallas's slow interpreter, for tests), or "auto" (control_step on a GPU, else xla)
     planar_kernel: str = "auto"
     warp_max_lanes: int = 8192  # Warp backend: lanes one program may run (its contact pool's size)
+
+    def resolve(self, platform: str) -> "EnvConfig":
+        """The config with its "auto" choices made for a JAX platform ("gpu", "cpu", ...):
+        mjx_impl planar on a GPU, else jax; planar_kernel control_step on a GPU, else xla."""
+        gpu = platform == "gpu"
+        impl = ("planar" if gpu else "jax") if self.mjx_impl == "auto" else self.mjx_impl
+        kernel = ("control_step" if gpu else "xla") if self.planar_kernel == "auto" else self.planar_kernel
+        return dataclasses.replace(self, mjx_impl=impl, planar_kernel=kernel)
 
     @property
     def control_dt_s(self) -> float:
@@ -173,8 +183,8 @@ class EnvConfig:
         self.primitives.validate()
         _check(self.n_substeps >= 1, "n_substeps must be >= 1")
         _check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
-        _check(self.mjx_impl in ("jax", "warp", "planar"),
-               f"mjx_impl must be 'jax', 'warp' or 'planar', got {self.mjx_impl!r}")
+        _check(self.mjx_impl in ("auto", "jax", "warp", "planar"),
+               f"mjx_impl must be 'auto', 'jax', 'warp' or 'planar', got {self.mjx_impl!r}")
         _check(self.planar_kernel in ("auto", "xla", "substep", "control_step"),
                f"planar_kernel must be 'auto', 'xla', 'substep' or 'control_step', got {self.planar_kernel!r}")
         _check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")

@@ -111,7 +111,7 @@ class AirHockeyEnv:
 
     def __init__(self, cfg: EnvConfig):
         cfg.validate()
-        self.cfg = cfg
+        self.cfg = cfg = cfg.resolve(jax.default_backend())
         self.mj_model = make_model(cfg)
         # the MJX backend holding the initial data (planar steps on its own but resets from MJX's JAX data)
         self.mjx_backend = "warp" if cfg.mjx_impl == "warp" else "jax"
@@ -120,10 +120,9 @@ class AirHockeyEnv:
         if cfg.mjx_impl == "planar":
             self.planar_model = pm = planar.PlanarModel.from_mj_model(self.mj_model, cfg.table.mjx_ls_iterations)
             gpu = jax.default_backend() == "gpu"
-            kernel = ("control_step" if gpu else "xla") if cfg.planar_kernel == "auto" else cfg.planar_kernel
-            self._planar_step = (planar.kernel_step(pm, interpret=not gpu) if kernel == "substep"
+            self._planar_step = (planar.kernel_step(pm, interpret=not gpu) if cfg.planar_kernel == "substep"
                                  else functools.partial(planar.step, pm))
-            if kernel == "control_step":
+            if cfg.planar_kernel == "control_step":
                 n_in, n_out = _CARRY_ROWS + 9 * cfg.n_substeps, _CARRY_ROWS
                 self._control_kernel = planar.lanes_kernel(self._control_step_rows, n_in, n_out, interpret=not gpu)
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))

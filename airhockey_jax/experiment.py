@@ -211,7 +211,8 @@ def build_run_config(data: Dict[str, Any]) -> RunConfig:
     data.pop("hydra", None)
     run = from_dict(RunConfig, data)
     run.validate()
-    return run
+    # the "auto" physics choices made for this machine, so the run's recorded config names them
+    return dataclasses.replace(run, env=run.env.resolve(jax.default_backend()))
 
 
 def to_dict(obj) -> Dict[str, Any]:

@@ -95,7 +95,7 @@ env:
   n_substeps: 20
   time_limit_s: 2.0
   substep_unroll: 1
-  mjx_impl: jax  # warp: MJX's MuJoCo Warp backend (pip install warp-lang); planar: planar.py, MJX's step ported to this model; README
+  mjx_impl: auto  # planar on a GPU, jax (MJX's JAX pipeline) elsewhere; planar: planar.py, MJX's step ported to this model; warp: MJX's MuJoCo Warp backend (pip install warp-lang); README
   planar_kernel: auto  # planar physics as XLA ops (xla), one Pallas kernel a substep or a control_step; auto: control_step on a GPU
   warp_max_lanes: 8192
 agent:

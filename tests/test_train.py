@@ -282,7 +282,7 @@ def test_nan_blow_up_is_reported_and_not_written(tmp_path):
         ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),
         ({"env": {"table": {"cone": "conical"}}}, "cone must be 'elliptic' or 'pyramidal'"),
         ({"env": {"table": {"cone": "pyramidal"}}}, "pyramidal cone needs rim_friction <= 10"),
-        ({"env": {"mjx_impl": "cuda"}}, "mjx_impl must be 'jax', 'warp' or 'planar'"),
+        ({"env": {"mjx_impl": "cuda"}}, "mjx_impl must be 'auto', 'jax', 'warp' or 'planar'"),
         ({"env": {"mjx_impl": "warp", "warp_max_lanes": 0}}, "warp_max_lanes must be >= 1"),
         ({"env": {"mjx_impl": "planar", "planar_kernel": "triton"}}, "planar_kernel must be"),
         ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
@@ -310,7 +310,21 @@ def test_config_yaml_mirrors_the_dataclasses():
     with open(os.path.join(ROOT, "conf", "config.yaml")) as f:
         data = yaml.safe_load(f)
     data.pop("defaults")  # Hydra's directives, not part of the run's configuration
-    assert to_dict(build_run_config(data)) == to_dict(RunConfig())
+    defaults = RunConfig()
+    assert data["env"]["mjx_impl"] == defaults.env.mjx_impl == "auto"
+    assert to_dict(build_run_config(data)) == to_dict(dataclasses.replace(defaults, env=defaults.env.resolve(
+        jax.default_backend())))
+
+
+def test_auto_physics_is_planar_on_a_gpu_and_mjx_elsewhere():
+    auto = EnvConfig()
+    gpu, cpu = auto.resolve("gpu"), auto.resolve("cpu")
+    assert (gpu.mjx_impl, gpu.planar_kernel) == ("planar", "control_step")
+    assert (cpu.mjx_impl, cpu.planar_kernel) == ("jax", "xla")
+    explicit = dataclasses.replace(auto, mjx_impl="planar", planar_kernel="substep")
+    assert explicit.resolve("gpu") == explicit.resolve("cpu") == explicit
+    # the sweep's run config (and so its config.yaml) names the choice made for this machine
+    assert build_run_config(to_dict(RunConfig())).env == auto.resolve(jax.default_backend())
 
 
 @pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",
