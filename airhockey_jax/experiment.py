@@ -94,6 +94,10 @@ class RunConfig:
     readout_variants: Tuple[ReadoutVariant, ...] = ()
     n_devices: int = 0  # devices to shard the lanes over; 0 = all visible (results do not depend on it)
     distributed: DistributedConfig = DistributedConfig()
+    # JAX's persistent compilation cache for the sweep's programs (None: off). Same results;
+    # a rerun, a resume or a run that differs only in values (seed, condition values,
+    # readout values) loads its programs instead of compiling them
+    compilation_cache_dir: Optional[str] = "outputs/.jax_cache"
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()
 

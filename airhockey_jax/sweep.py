@@ -48,7 +48,7 @@ def seed_keys(run: RunConfig):
 def _result_config(run: RunConfig) -> dict:
     """The parts of the config that determine results (chunking and evaluation do not)."""
     d = to_dict(run)
-    for k in ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed"):
+    for k in ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir"):
         d.pop(k)
     return d
 
@@ -100,9 +100,11 @@ class Runner:
             summ, _, traj = jax.vmap(self.fns.episode, (None, None, None, 0))(state.weights, state.reservoir, cond, keys)
             return summ, {k: traj[k] for k in ("p_forward", "distance_m", "valid", "action", "success")}
 
-        eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-        # any subset of lanes (state and conditions picked alike) gets the same evaluation keys
-        self.evaluate_lanes = jax.jit(lambda st, cond: jax.vmap(evaluate, (0, 0, None))(st, cond, eval_key))
+        # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
+        # key is an argument, not a constant, so runs that differ only in seed share the program
+        self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
+        self.evaluate_keyed = jax.jit(lambda st, cond, key: jax.vmap(evaluate, (0, 0, None))(st, cond, key))
+        self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
         self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
 
     def grid(self, tree, n_conditions=None):
@@ -235,6 +237,8 @@ def main(cfg: DictConfig) -> None:
         d = run.distributed
         jax.distributed.initialize(coordinator_address=d.coordinator_address, num_processes=d.num_processes,
                                    process_id=d.process_id)
+    if run.compilation_cache_dir:  # JAX's persistent cache: a rerun or same-shaped run skips compiling
+        jax.config.update("jax_compilation_cache_dir", os.path.abspath(os.path.expanduser(run.compilation_cache_dir)))
     out_dir = hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
     print(f"airhockey_jax: {run.name}: {len(run.conditions)} condition(s) x {run.n_seeds} seed(s) x "
           f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, on {jax.device_count()} "

@@ -38,6 +38,7 @@ distributed:
   coordinator_address: null
   num_processes: null
   process_id: null
+compilation_cache_dir: outputs/.jax_cache  # JAX's persistent compilation cache (null: off): reruns skip compiling
 env:
   table:
     half_length_m: 0.974

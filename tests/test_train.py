@@ -231,6 +231,22 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
     assert (b / "config.yaml").read_text() == config_b
 
 
+def test_runs_differing_only_in_values_share_their_programs():
+    """JAX's persistent compilation cache (`compilation_cache_dir`) keys on the lowered program:
+    two runs that differ in seed and in condition and readout values must lower the sweep's
+    programs (init, training chunk, evaluation) to the same text, so the second loads them."""
+    def lowered(run):
+        r = Runner(run)
+        state = r.init(r.keys, r.conditions)
+        return [r.init.lower(r.keys, r.conditions).as_text(), r.run_chunk.lower(state, r.conditions).as_text(),
+                r.evaluate_keyed.lower(state, r.conditions, r.eval_key).as_text()]
+
+    other = (ConditionConfig(name="other", x_m=0.9, y_m=0.2, speed_min_mps=0.5, speed_max_mps=0.8,
+                             readout=ReadoutOverrides(learning_rate=3e-4)), LATERAL)
+    a, b = lowered(tiny_run()), lowered(tiny_run(seed=7, conditions=other))
+    assert [x == y for x, y in zip(a, b)] == [True, True, True]
+
+
 def test_report_of_a_subset_reproduces_the_runs_own_results(tmp_path):
     """The per-experiment report restores the last checkpoint and picks its conditions' lanes:
     its statistics and per-episode rows are the run's own for those conditions."""
