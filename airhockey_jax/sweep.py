@@ -11,6 +11,7 @@ chunk is written.
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import logging
 import os
@@ -141,7 +142,12 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
 
     t0 = time.time()
     state = runner.init(runner.keys, runner.conditions)
-    before = runner.grid(runner.evaluate(state))  # the untrained agent (init is deterministic)
+    # the training chunk compiles on a helper thread while the evaluation compiles and runs here:
+    # XLA's compile releases the GIL, so the two compiles overlap, and the chunk's jit reuses it
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        chunk_compiled = pool.submit(lambda: runner.run_chunk.lower(state, runner.conditions).compile())
+        before = runner.grid(runner.evaluate(state))  # the untrained agent (init is deterministic)
+        chunk_compiled.result()
     ckpt_dir = os.path.abspath(os.path.join(out_dir, "checkpoints"))
     manager = ocp.CheckpointManager(ckpt_dir, options=ocp.CheckpointManagerOptions(max_to_keep=2, create=True))
     fingerprint = json.dumps(_result_config(run), sort_keys=True)
