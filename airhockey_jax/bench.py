@@ -312,7 +312,7 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
     f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, n_updates)), donate_argnums=0)
     t0 = time.perf_counter()
-    lowered = f.lower(state)  # tracing and lowering (Pallas Triton kernels may compile here, in Python)
+    lowered = f.lower(state)  # tracing and lowering (JAX 0.11.2 compiles Pallas Triton kernels in compile())
     lower_s = time.perf_counter() - t0
     f = lowered.compile()
     compile_s = time.perf_counter() - t0  # lowering and XLA's compile together
