@@ -528,7 +528,7 @@ def main(argv=None):
                 n, args.updates, args.neurons, args.set)
         rows.append(row)
         print(json.dumps(row), flush=True)
-    meta = _meta(args)
+    meta = _meta(args, mjx_impl=env_cfg.resolve(jax.default_backend()).mjx_impl)  # the physics these rows ran
     if args.mode == "agent" and args.baselines:
         # Lanes are independent and the baseline is CPU-bound, so its throughput does not
         # depend on the lane count once every core is busy: one measurement serves every row.
@@ -564,11 +564,10 @@ def _write_json(path, meta, rows) -> None:
         atomic_write(path, json.dumps({"meta": meta, "rows": rows}, indent=1))
 
 
-def _meta(args) -> dict:
+def _meta(args, **extra) -> dict:
     return {"mode": args.mode, "device": _device(), "commit": _commit(), "date": time.strftime("%Y-%m-%d"),
             "jax": jax.__version__, "python": platform.python_version(), "steps_per_lane": args.steps,
-            "overrides": args.set, "xla_flags": os.environ.get("XLA_FLAGS", ""),
-            "mjx_impl": apply_overrides(EnvConfig(), AgentConfig(), args.set)[0].resolve(jax.default_backend()).mjx_impl}
+            "overrides": args.set, "xla_flags": os.environ.get("XLA_FLAGS", ""), **extra}
 
 
 def _main_scaling(args):
