@@ -46,13 +46,16 @@ def experiment_conditions(name: str) -> list:
     return [c["name"] for c in cfg.conditions]
 
 
-def load_run(run_dir: str):
-    """(RunConfig, Runner, initial and final TrainState of every lane, metrics (C, S, E)) of a finished run."""
+def load_run(run_dir: str, compilation_cache: bool = False):
+    """(RunConfig, Runner, initial and final TrainState of every lane, metrics (C, S, E)) of a
+    finished run; `compilation_cache`: use the run's persistent compilation cache (CLI only)."""
     import orbax.checkpoint as ocp
 
-    from airhockey_jax.sweep import Runner, restore_checkpoint
+    from airhockey_jax.sweep import Runner, restore_checkpoint, use_compilation_cache
 
     run = build_run_config(yaml.safe_load(open(os.path.join(run_dir, "config.yaml"))))
+    if compilation_cache:
+        use_compilation_cache(run)
     runner = Runner(run)
     fresh = runner.init(runner.keys, runner.conditions)
     manager = ocp.CheckpointManager(os.path.abspath(os.path.join(run_dir, "checkpoints")))
@@ -111,16 +114,17 @@ def write_speed_profile(names, seeds, profile, bins_mps, out_dir):
 
 
 def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, profile_episodes: int = 32, log=print,
-           variant=None):
+           variant=None, compilation_cache: bool = False):
     """Write the report of conditions `names` of the finished run in run_dir into out_dir.
 
     `variant`: the run's readout variant to report; its conditions `<name>@<variant>` are
-    reported under their plain names (so the paper's figures line up with them)."""
+    reported under their plain names (so the paper's figures line up with them).
+    `compilation_cache`: use the run's persistent compilation cache (a process-wide JAX setting)."""
     if not os.path.exists(os.path.join(run_dir, "config.yaml")):
         raise ConfigError(f"{run_dir} has no config.yaml: not a sweep output directory")
     if profile_episodes < 1:
         raise ConfigError(f"profile_episodes must be >= 1, got {profile_episodes}")
-    run, runner, fresh, state, metrics = load_run(run_dir)
+    run, runner, fresh, state, metrics = load_run(run_dir, compilation_cache)
     have = [c.name for c in run.conditions]
     wanted = [f"{n}@{variant}" if variant else n for n in names]
     missing = [n for n in wanted if n not in have]
@@ -167,7 +171,7 @@ def main(argv=None):
     try:
         names = experiment_conditions(args.experiment) if args.experiment else args.conditions
         report(args.run_dir, names, args.out, args.experiment or "report", args.wall_s, args.profile_episodes,
-               variant=args.variant)
+               variant=args.variant, compilation_cache=True)
     except ConfigError as e:
         ap.error(str(e))
 

@@ -231,6 +231,14 @@ def _from_saveable(saved: dict, fresh):
                          baseline=saved.get("baseline", fresh.baseline))
 
 
+def use_compilation_cache(run: RunConfig) -> None:
+    """Turn on JAX's persistent compilation cache at `run.compilation_cache_dir` (None: leave it
+    off), so a rerun or a run of the same shapes skips compiling. A process-wide JAX setting:
+    only the command-line entry points call it."""
+    if run.compilation_cache_dir:
+        jax.config.update("jax_compilation_cache_dir", os.path.abspath(os.path.expanduser(run.compilation_cache_dir)))
+
+
 @hydra.main(version_base=None, config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> None:
     logging.getLogger("absl").setLevel(logging.WARNING)  # orbax's per-save chatter
@@ -243,8 +251,7 @@ def main(cfg: DictConfig) -> None:
         d = run.distributed
         jax.distributed.initialize(coordinator_address=d.coordinator_address, num_processes=d.num_processes,
                                    process_id=d.process_id)
-    if run.compilation_cache_dir:  # JAX's persistent cache: a rerun or same-shaped run skips compiling
-        jax.config.update("jax_compilation_cache_dir", os.path.abspath(os.path.expanduser(run.compilation_cache_dir)))
+    use_compilation_cache(run)
     out_dir = hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
     print(f"airhockey_jax: {run.name}: {len(run.conditions)} condition(s) x {run.n_seeds} seed(s) x "
           f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, on {jax.device_count()} "
