@@ -82,15 +82,20 @@ class Runner:
         self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
         trials = run.agent.readout.trials_per_update
         self.updates_per_chunk = run.chunk_episodes // trials
-        init = lambda k, c: self.fns.init(jax.random.wrap_key_data(k), c)
+        # the programs are named functions, so JAX's compile logs and profiles name them
+        def init_lane(key_data, cond):
+            return self.fns.init(jax.random.wrap_key_data(key_data), cond)
+
+        def train_chunk(state, cond):
+            return self.fns.run(state, cond, self.updates_per_chunk)
+
         # the state is placed as the chunk returns it, so the second chunk reuses the first's program
-        self.init = jax.jit(jax.vmap(init), out_shardings=lanes)
-        run_chunk = lambda st, c: self.fns.run(st, c, self.updates_per_chunk)
+        self.init = jax.jit(jax.vmap(init_lane), out_shardings=lanes)
         # several devices: a shard_map, so each device runs the loop over its own lanes with no
         # collective inside it (the lanes are independent; under plain jit the auto-reset
         # while_loop's predicate and its per-lane metric writes would be cross-device operations
         # at every control step). One device: the plain vmapped program.
-        chunk = jax.vmap(run_chunk)
+        chunk = jax.vmap(train_chunk)
         if len(devices) > 1:
             chunk = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"),
                                   check_vma=False)
@@ -104,7 +109,10 @@ class Runner:
         # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
         # key is an argument, not a constant, so runs that differ only in seed share the program
         self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-        self.evaluate_keyed = jax.jit(lambda st, cond, key: jax.vmap(evaluate, (0, 0, None))(st, cond, key))
+        def evaluate_lanes(state, cond, key):
+            return jax.vmap(evaluate, (0, 0, None))(state, cond, key)
+
+        self.evaluate_keyed = jax.jit(evaluate_lanes)
         self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
         self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
 

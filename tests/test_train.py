@@ -195,6 +195,9 @@ def test_vmapped_trainer_equals_separate_runs(tiny):
         np.testing.assert_allclose(np.asarray(st.weights), np.asarray(st_b.weights[i]), rtol=1e-5, atol=1e-6)
 
 
+BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"  # JAX's monitoring event of an XLA compile
+
+
 class _Interrupt(Exception):
     pass
 
@@ -211,12 +214,21 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
         if msg.startswith("["):  # the progress line printed after the first chunk's checkpoint
             raise _Interrupt
 
-    with pytest.raises(_Interrupt):
-        execute(run, str(b), log=interrupt, runner=runner)
-    assert not (b / "episodes.csv").exists()
-    logs = []
-    summary_b = execute(run, str(b), log=logs.append, runner=runner)
+    # the second and third executions reuse the first's programs: the restored state has the
+    # fresh state's types and layout, so neither the chunk nor the evaluation compiles again
+    compiled = []
+    listener = lambda event, secs, fun_name="", **kw: compiled.append(fun_name) if event == BACKEND_COMPILE else None
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        with pytest.raises(_Interrupt):
+            execute(run, str(b), log=interrupt, runner=runner)
+        assert not (b / "episodes.csv").exists()
+        logs = []
+        summary_b = execute(run, str(b), log=logs.append, runner=runner)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
     assert any("resumed" in line for line in logs)
+    assert [f for f in compiled if any(n in f for n in ("init_lane", "train_chunk", "evaluate_lanes"))] == []
     assert (a / "episodes.csv").read_text() == (b / "episodes.csv").read_text()
     assert summary_a["conditions"] == summary_b["conditions"]
     # the results table is complete and tidy
