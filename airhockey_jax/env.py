@@ -35,7 +35,7 @@ from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig, t
 from airhockey_jax.table import make_model, put_mjx_model
 
 N_OBS = 6  # (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame
-_CARRY_ROWS = 33  # a substep's carry as kernel rows: qpos, qvel, qacc_warmstart, M (9), bias, qd_filt
+_CARRY_ROWS = planar.STEP_OUT + 3  # a substep's carry as kernel rows: `planar.pack_step_out`'s, then qd_filt
 
 
 @chex.dataclass
@@ -216,16 +216,16 @@ class AirHockeyEnv:
 
     def _substep_rows(self, carry: list, command: list) -> list:
         """`_substep` on per-lane rows, planar physics (the control-step kernel's loop body):
-        carry = qpos, qvel, qacc_warmstart (6 each), M (9), bias (3), qd_filt (3);
+        carry = the rows of `planar.pack_step_out` (qacc_warmstart in qacc's place), qd_filt (3);
         command = q_d, qd_d, qdd_d (3 each)."""
         arm = self.cfg.arm
-        qpos, qvel, warm = carry[0:6], carry[6:12], carry[12:18]
-        mass, bias, qd_filt = [carry[18:21], carry[21:24], carry[24:27]], carry[27:30], carry[30:33]
+        qpos, qvel, warm, mass, bias = planar.unpack_step_out(carry)
+        qd_filt = carry[planar.STEP_OUT:_CARRY_ROWS]
         tau = arm_lib.joint_torque_rows(qpos[:3], qd_filt, command[0:3], command[3:6], command[6:9], mass, bias, arm)
-        qpos, qvel, qacc, mass, bias = planar.step_fields(self.planar_model, qpos, qvel, warm, tau)
+        stepped = planar.step_fields(self.planar_model, qpos, qvel, warm, tau)
         k = arm.velocity_filter_new
-        qd_filt = [k * v + (1.0 - k) * f for v, f in zip(qvel[:3], qd_filt)]
-        return qpos + qvel + qacc + [v for row in mass for v in row] + bias + qd_filt
+        qd_filt = [k * v + (1.0 - k) * f for v, f in zip(stepped[1][:3], qd_filt)]
+        return planar.pack_step_out(*stepped) + qd_filt
 
     def _control_step_rows(self, x_ref) -> list:
         """The control-step kernel: all substeps of a block of lanes, rows `_CARRY_ROWS` of
@@ -241,13 +241,13 @@ class AirHockeyEnv:
 
     def _control_step_physics(self, physics: PhysicsState, qd_filt, command):
         """All substeps of a control step as one kernel call (`env.planar_kernel=control_step`)."""
-        p = physics
+        p = physics  # the rows of `planar.pack_step_out`, qd_filt, then each substep's command
         x = jnp.concatenate([p.qpos, p.qvel, p.qacc_warmstart, p.arm_mass.reshape(9), p.arm_bias, qd_filt,
                              jnp.stack(command, axis=1).reshape(-1)])
         y = self._control_kernel(x)
-        physics = PhysicsState(qpos=y[0:6], qvel=y[6:12], qacc_warmstart=y[12:18], arm_mass=y[18:27].reshape(3, 3),
-                               arm_bias=y[27:30])
-        return physics, y[30:33]
+        qpos, qvel, qacc, arm_mass, arm_bias = planar.unpack_step_out(y)
+        physics = PhysicsState(qpos=qpos, qvel=qvel, qacc_warmstart=qacc, arm_mass=arm_mass, arm_bias=arm_bias)
+        return physics, y[planar.STEP_OUT:_CARRY_ROWS]
 
     def joint_commands(self, plan: primitives.Plan):
         """(q_d, qd_d, qdd_d), each (n_substeps, 3), and the plan after the control step: the

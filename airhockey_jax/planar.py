@@ -829,11 +829,24 @@ def lanes_kernel(body, n_in: int, n_out: int, interpret: bool = False):
 STEP_IN, STEP_OUT = 21, 30  # qpos, qvel, qacc_warmstart (6 each), ctrl (3) -> qpos, qvel, qacc, M (9), bias (3)
 
 
+def pack_step_out(qpos, qvel, qacc, arm_mass, bias) -> list:
+    """`step`'s outputs as the `STEP_OUT` rows of a kernel: qpos, qvel, qacc (6 each), the arm's
+    M row-major (9), its bias (3)."""
+    return qpos + qvel + qacc + [v for row in arm_mass for v in row] + bias
+
+
+def unpack_step_out(y):
+    """(qpos, qvel, qacc, M, bias) from the first `STEP_OUT` rows `y` packed by `pack_step_out`:
+    an array (M then (3, 3)) or a list of rows (M then 3 lists of 3)."""
+    m = y[18:27]
+    mass = m.reshape(3, 3) if hasattr(m, "reshape") else [m[0:3], m[3:6], m[6:9]]
+    return y[0:6], y[6:12], y[12:18], mass, y[27:30]
+
+
 def step_rows(pm: PlanarModel, x_ref):
     """`step` on the rows of a kernel block (`STEP_IN` in, `STEP_OUT` out)."""
     x = [x_ref[i, :] for i in range(STEP_IN)]
-    qpos, qvel, qacc, arm_mass, bias = step_fields(pm, x[0:6], x[6:12], x[12:18], x[18:21])
-    return qpos + qvel + qacc + [v for row in arm_mass for v in row] + bias
+    return pack_step_out(*step_fields(pm, x[0:6], x[6:12], x[12:18], x[18:21]))
 
 
 @functools.lru_cache(maxsize=16)
@@ -842,7 +855,6 @@ def kernel_step(pm: PlanarModel, interpret: bool = False):
     one = lanes_kernel(functools.partial(step_rows, pm), STEP_IN, STEP_OUT, interpret)
 
     def run(qpos, qvel, qacc_warmstart, ctrl):
-        y = one(jnp.concatenate([qpos, qvel, qacc_warmstart, ctrl]))
-        return y[0:6], y[6:12], y[12:18], y[18:27].reshape(3, 3), y[27:30]
+        return unpack_step_out(one(jnp.concatenate([qpos, qvel, qacc_warmstart, ctrl])))
 
     return run
