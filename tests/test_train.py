@@ -205,21 +205,24 @@ class _Interrupt(Exception):
 def test_resume_after_interruption_equals_uninterrupted(tmp_path):
     run = _with_baseline(tiny_run())  # the baseline is learned state: it must be checkpointed too
     runner = Runner(run)  # compiled once, shared by the three executions
-    a = tmp_path / "a"
-    summary_a = execute(run, str(a), log=lambda s: None, runner=runner)
-
-    b = tmp_path / "b"
-
-    def interrupt(msg):
-        if msg.startswith("["):  # the progress line printed after the first chunk's checkpoint
-            raise _Interrupt
-
-    # the second and third executions reuse the first's programs: the restored state has the
-    # fresh state's types and layout, so neither the chunk nor the evaluation compiles again
+    # the sweep's programs that XLA compiles, by name: the first execution compiles all three,
+    # the second and third reuse them (the restored state has the fresh state's types and layout)
     compiled = []
+    programs = lambda: sorted(p for p in ("init_lane", "train_chunk", "evaluate_lanes") if any(p in f for f in compiled))
     listener = lambda event, secs, fun_name="", **kw: compiled.append(fun_name) if event == BACKEND_COMPILE else None
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
+        a = tmp_path / "a"
+        summary_a = execute(run, str(a), log=lambda s: None, runner=runner)
+        assert programs() == ["evaluate_lanes", "init_lane", "train_chunk"]
+        compiled.clear()
+
+        b = tmp_path / "b"
+
+        def interrupt(msg):
+            if msg.startswith("["):  # the progress line printed after the first chunk's checkpoint
+                raise _Interrupt
+
         with pytest.raises(_Interrupt):
             execute(run, str(b), log=interrupt, runner=runner)
         assert not (b / "episodes.csv").exists()
@@ -228,7 +231,7 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
     assert any("resumed" in line for line in logs)
-    assert [f for f in compiled if any(n in f for n in ("init_lane", "train_chunk", "evaluate_lanes"))] == []
+    assert programs() == []
     assert (a / "episodes.csv").read_text() == (b / "episodes.csv").read_text()
     assert summary_a["conditions"] == summary_b["conditions"]
     # the results table is complete and tidy
