@@ -515,6 +515,14 @@ def main(argv=None):
         ap.error("--lanes must be positive")
     if args.mode == "agent":  # an agent lane is one trial; a seed runs its update's 2 trials side by side
         lanes = [max(n // TRIALS, 1) * TRIALS for n in lanes]
+    meta = _meta(args, mjx_impl=env_cfg.resolve(jax.default_backend()).mjx_impl)  # the physics these rows ran
+    if args.mode == "agent" and args.baselines:
+        # Lanes are independent and the baseline is CPU-bound, so its throughput does not
+        # depend on the lane count once every core is busy: one measurement serves every row.
+        # It runs first, so every row printed carries its ratio (a run cut short keeps them).
+        base, nproc = bench_numpy_agent(args.neurons)
+        meta["numpy_agent_steps_per_s"], meta["numpy_agent_processes"] = base, nproc
+        print(json.dumps({"numpy_agent_steps_per_s": base, "numpy_agent_processes": nproc}), flush=True)
     rows = []
     for n in lanes:
         row = {"lanes": n}
@@ -526,17 +534,11 @@ def main(argv=None):
         else:
             row["agent_steps_per_s"], row["compile_s"], row["s_per_update"], row["first_call_s"], row["lower_s"] = bench_agent(
                 n, args.updates, args.neurons, args.set)
+            if args.baselines:  # fewer lanes than cores keep only that many cores busy
+                row["numpy_agent_steps_per_s"] = base * min(n, nproc) / nproc
+                row["ratio"] = row["agent_steps_per_s"] / row["numpy_agent_steps_per_s"]
         rows.append(row)
         print(json.dumps(row), flush=True)
-    meta = _meta(args, mjx_impl=env_cfg.resolve(jax.default_backend()).mjx_impl)  # the physics these rows ran
-    if args.mode == "agent" and args.baselines:
-        # Lanes are independent and the baseline is CPU-bound, so its throughput does not
-        # depend on the lane count once every core is busy: one measurement serves every row.
-        base, nproc = bench_numpy_agent(args.neurons)
-        meta["numpy_agent_steps_per_s"], meta["numpy_agent_processes"] = base, nproc
-        for r in rows:  # fewer lanes than cores keep only that many cores busy
-            r["numpy_agent_steps_per_s"] = base * min(r["lanes"], nproc) / nproc
-            r["ratio"] = r["agent_steps_per_s"] / r["numpy_agent_steps_per_s"]
     if args.mode == "agent":
         at160 = [r for r in rows if r["lanes"] == PAPER_LANES]
         if at160:
