@@ -109,10 +109,11 @@ class Runner:
         # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
         # key is an argument, not a constant, so runs that differ only in seed share the program
         self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-        def evaluate_lanes(state, cond, key):
+
+        def evaluate_keyed(state, cond, key):
             return jax.vmap(evaluate, (0, 0, None))(state, cond, key)
 
-        self.evaluate_keyed = jax.jit(evaluate_lanes)
+        self.evaluate_keyed = jax.jit(evaluate_keyed)
         self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
         self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
 

@@ -208,13 +208,13 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
     # the sweep's programs that XLA compiles, by name: the first execution compiles all three,
     # the second and third reuse them (the restored state has the fresh state's types and layout)
     compiled = []
-    programs = lambda: sorted(p for p in ("init_lane", "train_chunk", "evaluate_lanes") if any(p in f for f in compiled))
+    programs = lambda: sorted(p for p in ("init_lane", "train_chunk", "evaluate_keyed") if any(p in f for f in compiled))
     listener = lambda event, secs, fun_name="", **kw: compiled.append(fun_name) if event == BACKEND_COMPILE else None
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
         a = tmp_path / "a"
         summary_a = execute(run, str(a), log=lambda s: None, runner=runner)
-        assert programs() == ["evaluate_lanes", "init_lane", "train_chunk"]
+        assert programs() == ["evaluate_keyed", "init_lane", "train_chunk"]
         compiled.clear()
 
         b = tmp_path / "b"
