@@ -111,7 +111,9 @@ class AirHockeyEnv:
 
     def __init__(self, cfg: EnvConfig):
         cfg.validate()
-        self.cfg = cfg = cfg.resolve(jax.default_backend())
+        platform = jax.default_backend()
+        gpu = platform == "gpu"  # Pallas kernels compile for the GPU; elsewhere they run interpreted
+        self.cfg = cfg = cfg.resolve(platform)
         self.mj_model = make_model(cfg)
         # the MJX backend holding the initial data (planar steps on its own but resets from MJX's JAX data)
         self.mjx_backend = "warp" if cfg.mjx_impl == "warp" else "jax"
@@ -119,7 +121,6 @@ class AirHockeyEnv:
         self.planar_model = self._planar_step = self._control_kernel = None
         if cfg.mjx_impl == "planar":
             self.planar_model = pm = planar.PlanarModel.from_mj_model(self.mj_model, cfg.table.mjx_ls_iterations)
-            gpu = jax.default_backend() == "gpu"
             self._planar_step = (planar.kernel_step(pm, interpret=not gpu) if cfg.planar_kernel == "substep"
                                  else functools.partial(planar.step, pm))
             if cfg.planar_kernel == "control_step":
