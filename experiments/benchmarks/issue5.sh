@@ -7,8 +7,11 @@
 #    cold (compiling) and warm (loading the programs); each run's summary.json holds its
 #    wall_s and startup_s (the seconds until the first training chunk).
 # Logs and JSON land in OUT_DIR. STEP_TIMEOUT_S (default: none) caps each step, for lent machines.
+# LANES (default "160 1024 8192 2"), RUNS (default "cold warm") and EXPERIMENT (default paper)
+# shrink it: `LANES="8192 160" RUNS=cold` for a short lease, `LANES=2 EXPERIMENT=smoke` on a CPU.
 set -u
 out=${1:-outputs/issue5}
+exp=${EXPERIMENT:-paper}
 mkdir -p "$out"
 cap=()
 [ -n "${STEP_TIMEOUT_S:-}" ] && cap=(timeout "$STEP_TIMEOUT_S")
@@ -21,18 +24,18 @@ export PYTHONUNBUFFERED=1
   git rev-parse --short HEAD 2>/dev/null || true
 } 2>&1 | tee "$out/machine.txt"
 
-"${cap[@]}" python -m airhockey_jax.bench agent --lanes 160 1024 8192 2 --updates 2 --json "$out/agent.json" 2>&1 \
+"${cap[@]}" python -m airhockey_jax.bench agent --lanes ${LANES:-160 1024 8192 2} --updates 2 --json "$out/agent.json" 2>&1 \
   | grep --line-buffered -v "^I0000\|^W0000" | tee "$out/agent.log"
 
 cache=$(mktemp -d)  # a fresh cache, so the first run compiles
-for run in cold warm; do
-  rm -rf "$out/paper_$run"
+for run in ${RUNS:-cold warm}; do
+  rm -rf "$out/${exp}_$run"
   start=$(date +%s.%N)
-  JAX_LOG_COMPILES=1 "${cap[@]}" python -m airhockey_jax.sweep +experiment=paper hydra.run.dir="$out/paper_$run" \
+  JAX_LOG_COMPILES=1 "${cap[@]}" python -m airhockey_jax.sweep +experiment=$exp hydra.run.dir="$out/${exp}_$run" \
       compilation_cache_dir="$cache" 2>&1 \
     | grep --line-buffered "^\[ \|^airhockey\|final success\|compiled\|Finished XLA compilation of jit(\(init_lane\|train_chunk\|evaluate_keyed\))\|cache hit for 'jit_\(init_lane\|train_chunk\|evaluate_keyed\)\|rror" \
-    | tee "$out/paper_$run.log"
-  echo "paper ($run cache): process $(python -c "print(round($(date +%s.%N) - $start, 1))") s" | tee -a "$out/paper_$run.log"
-  rm -rf "$out/paper_$run/checkpoints"
+    | tee "$out/${exp}_$run.log"
+  echo "$exp ($run cache): process $(python -c "print(round($(date +%s.%N) - $start, 1))") s" | tee -a "$out/${exp}_$run.log"
+  rm -rf "$out/${exp}_$run/checkpoints"
 done
 rm -rf "$cache"
