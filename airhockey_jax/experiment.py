@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import typing
 from typing import Any, Dict, Optional, Tuple
 
@@ -183,6 +184,8 @@ def _convert(tp, value, path: str):
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{path} must be a finite number, got {value!r}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not (isinstance(value, int) or (isinstance(value, float) and value.is_integer())):
@@ -203,11 +206,53 @@ def from_dict(cls, data: Dict[str, Any], path: str = ""):
     """Build dataclass `cls` from a nested dict; unknown keys and wrong types raise ConfigError."""
     hints = typing.get_type_hints(cls)
     fields = {f.name for f in dataclasses.fields(cls)}
+    key = lambda k: f"{path}.{k}" if path else k  # agent.readout.learning_rate, conditions[0].x_m
     unknown = sorted(set(data) - fields)
     if unknown:
-        raise ConfigError(f"unknown config key(s) {[f'{path}{k}' for k in unknown]}; valid keys here: {sorted(fields)}")
-    kwargs = {k: _convert(hints[k], v, f"{path}{k}") for k, v in data.items()}
+        raise ConfigError(f"unknown config key(s) {[key(k) for k in unknown]}; valid keys here: {sorted(fields)}")
+    kwargs = {k: _convert(hints[k], v, key(k)) for k, v in data.items()}
     return cls(**kwargs)
+
+
+def conf_dir() -> str:
+    """The Hydra config tree: `conf/` of the source tree, or the copy an installed wheel ships
+    inside the package (pyproject.toml maps `conf/` to `airhockey_jax/conf`)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    for path in (os.path.join(here, "conf"), os.path.join(os.path.dirname(here), "conf")):
+        if os.path.isfile(os.path.join(path, "config.yaml")):
+            return path
+    raise ConfigError(f"no config tree (conf/config.yaml) next to {here}; reinstall the package")
+
+
+def experiments() -> list:
+    """Names of the experiments in conf/experiment/."""
+    return sorted(f[:-5] for f in os.listdir(os.path.join(conf_dir(), "experiment")) if f.endswith(".yaml"))
+
+
+def compose(overrides) -> Tuple[Dict[str, Any], str]:
+    """(resolved config tree, output directory) of Hydra command-line overrides such as
+    `+experiment=paper n_seeds=3 hydra.run.dir=outputs/x`; ConfigError, in one line, for an
+    unknown experiment, key or a malformed override. Writes nothing."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.errors import HydraException
+    from omegaconf import OmegaConf, open_dict
+    from omegaconf.errors import OmegaConfBaseException
+
+    for o in overrides:
+        name = o.split("=", 1)[1] if o.startswith("+experiment=") else None
+        if name is not None and name not in experiments():
+            raise ConfigError(f"unknown experiment {name!r}; known: {experiments()}")
+    try:
+        with initialize_config_dir(config_dir=conf_dir(), version_base=None):
+            cfg = hydra_compose(config_name="config", overrides=list(overrides), return_hydra_config=True)
+        out_dir = str(cfg.hydra.run.dir)
+        with open_dict(cfg):
+            del cfg["hydra"]
+        data = OmegaConf.to_container(cfg, resolve=True)
+    except (HydraException, OmegaConfBaseException) as e:
+        raise ConfigError(" ".join(str(e).split())) from None
+    return data, out_dir
 
 
 def build_run_config(data: Dict[str, Any]) -> RunConfig:
@@ -215,6 +260,11 @@ def build_run_config(data: Dict[str, Any]) -> RunConfig:
     data.pop("hydra", None)
     run = from_dict(RunConfig, data)
     run.validate()
+    if run.compilation_cache_dir:  # absolute, so a report run from elsewhere finds the run's cache
+        cache = os.path.abspath(os.path.expanduser(run.compilation_cache_dir))
+        if os.path.exists(cache) and not os.path.isdir(cache):
+            raise ConfigError(f"compilation_cache_dir {run.compilation_cache_dir!r} is a file, not a directory")
+        run = dataclasses.replace(run, compilation_cache_dir=cache)
     # the "auto" physics choices made for this machine, so the run's recorded config names them
     return dataclasses.replace(run, env=run.env.resolve(jax.default_backend()))
 

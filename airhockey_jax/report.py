@@ -26,24 +26,17 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from airhockey_jax import results
+from airhockey_jax import results, rundir
 from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import build_run_config, readout_of, to_dict
+from airhockey_jax.experiment import build_run_config, compose, readout_of, to_dict
 
-CONF_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "conf", "experiment")
 GREEDY_GAIN = 1e4  # readout logits x this: the softmax becomes the argmax of the readout
 
 
 def experiment_conditions(name: str) -> list:
-    path = os.path.join(CONF_DIR, f"{name}.yaml")
-    if not os.path.exists(path):
-        known = sorted(f[:-5] for f in os.listdir(CONF_DIR) if f.endswith(".yaml"))
-        raise ConfigError(f"unknown experiment {name!r}; known: {known}")
-    from hydra import compose, initialize_config_dir  # follows an experiment's `defaults` list
-
-    with initialize_config_dir(config_dir=os.path.abspath(os.path.dirname(CONF_DIR)), version_base=None):
-        cfg = compose(config_name="config", overrides=[f"+experiment={name}"])
-    return [c["name"] for c in cfg.conditions]
+    """Condition names of experiment `name` (conf/experiment/<name>.yaml, with its `defaults`)."""
+    data, _ = compose([f"+experiment={name}"])
+    return [c["name"] for c in data["conditions"]]
 
 
 def load_run(run_dir: str, compilation_cache: bool = False):
@@ -53,17 +46,21 @@ def load_run(run_dir: str, compilation_cache: bool = False):
 
     from airhockey_jax.sweep import Runner, restore_checkpoint, use_compilation_cache
 
-    run = build_run_config(yaml.safe_load(open(os.path.join(run_dir, "config.yaml"))))
+    config = os.path.join(run_dir, "config.yaml")
+    if not os.path.exists(config):
+        raise ConfigError(f"{run_dir} holds no run (no config.yaml)")
+    run = build_run_config(yaml.safe_load(open(config)))
+    steps = rundir.checkpoint_steps(run_dir)
+    if not steps or steps[0] != run.n_episodes:
+        done = f"{steps[0]} of {run.n_episodes} episodes" if steps else f"none of {run.n_episodes} episodes"
+        raise ConfigError(f"{run_dir}: the run has not finished ({done} checkpointed); rerun its sweep command "
+                          "to finish it, then report")
     if compilation_cache:
         use_compilation_cache(run)
     runner = Runner(run)
     fresh = runner.init(runner.keys, runner.conditions)
-    manager = ocp.CheckpointManager(os.path.abspath(os.path.join(run_dir, "checkpoints")))
-    step = manager.latest_step()
-    n_chunks = run.n_episodes // run.chunk_episodes
-    if step != n_chunks:
-        raise ConfigError(f"{run_dir}: last checkpoint is chunk {step} of {n_chunks}; the run has not finished")
-    state, metrics = restore_checkpoint(manager, step, fresh, run)
+    manager = ocp.CheckpointManager(os.path.abspath(os.path.join(run_dir, rundir.CHECKPOINTS)))
+    state, metrics, _ = restore_checkpoint(manager, steps[0], fresh, run)
     return run, runner, fresh, state, metrics
 
 

@@ -15,26 +15,29 @@ import concurrent.futures
 import json
 import logging
 import os
+import shutil
 import sys
 import time
 
-import hydra
 import jax
 import jax.numpy as jnp
 import numpy as np
 import yaml
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
-from omegaconf import DictConfig, OmegaConf
 
-from airhockey_jax import results
+from airhockey_jax import results, rundir
 from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import RunConfig, build_run_config, conditions_pytree, readout_of, to_dict
+from airhockey_jax.experiment import RunConfig, build_run_config, compose, conditions_pytree, readout_of, to_dict
 from airhockey_jax.train import make_train
 
 
 class PhysicsError(RuntimeError):
     """The simulation produced non-finite values."""
+
+
+class LearningError(RuntimeError):
+    """The learned state (readout weights) became non-finite."""
 
 
 def _fmt(seconds: float) -> str:
@@ -44,14 +47,6 @@ def _fmt(seconds: float) -> str:
 
 def seed_keys(run: RunConfig):
     return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run.seed), s))(jnp.arange(run.n_seeds))
-
-
-def _result_config(run: RunConfig) -> dict:
-    """The parts of the config that determine results (chunking and evaluation do not)."""
-    d = to_dict(run)
-    for k in ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir"):
-        d.pop(k)
-    return d
 
 
 class Runner:
@@ -117,6 +112,11 @@ class Runner:
         self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
         self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
 
+        def weights_finite(state):
+            return jnp.isfinite(state.weights).all(axis=(-2, -1))
+
+        self.weights_finite = jax.jit(weights_finite)  # (lanes,) bool
+
     def grid(self, tree, n_conditions=None):
         """Host copy with the lane axis split into (condition, seed); `n_conditions` for a subset
         of whole conditions' lanes (default: all of the run's)."""
@@ -133,20 +133,80 @@ def _fetch(tree):
     return jax.device_get(tree)
 
 
-def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = None) -> dict:
-    """Run (or resume) the experiment into out_dir; returns the summary dict.
+def estimated_bytes_per_device(run: RunConfig) -> int:
+    """A lower bound of the device memory the training chunk holds live, per device: each lane's
+    input synapses (N x 60) and, per trial, its e-prop carry (3 arrays of N x 2) and one control
+    window's input currents (T x N), in float32. XLA's temporaries come on top."""
+    n = run.agent.reservoir.n_neurons
+    k = run.agent.readout.trials_per_update
+    window = int(round(run.env.control_dt_s * 1000.0 / run.agent.reservoir.dt_ms))
+    per_lane = 4 * (n * 6 * run.agent.encoder.n_per_variable + k * (6 * n + window * n))
+    n_devices = run.n_devices or jax.device_count()
+    return per_lane * -(-len(run.conditions) * run.n_seeds // n_devices)
 
-    `runner` reuses the compiled program of an earlier call with the same `run`.
+
+def device_memory_bytes() -> int | None:
+    """Memory of the first device (a GPU's allocator limit; the host's RAM for the CPU)."""
+    stats = jax.devices()[0].memory_stats() or {}
+    if "bytes_limit" in stats:
+        return int(stats["bytes_limit"])
+    if jax.devices()[0].platform == "cpu":
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return None
+
+
+def check_memory(run: RunConfig) -> None:
+    """Refuse, before compiling, a run whose lanes cannot fit the device's memory."""
+    need, have = estimated_bytes_per_device(run), device_memory_bytes()
+    if have is not None and need > have:
+        lanes = len(run.conditions) * run.n_seeds
+        raise ConfigError(f"{lanes} lanes of {run.agent.reservoir.n_neurons} neurons need at least "
+                          f"{need / 2**30:.1f} GiB per device, more than its {have / 2**30:.1f} GiB; "
+                          "run fewer seeds or conditions, or spread them over more devices")
+
+
+def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = None) -> dict:
+    """Run (or resume, or extend) the experiment into out_dir; returns the summary dict.
+
+    `runner` reuses the compiled program of an earlier call with the same `run`. Before anything
+    compiles, the directory is locked and checked (`rundir`): another configuration's run is
+    refused, a complete run is reported as it is. Checkpoints are keyed by episodes done.
     """
+    lead = jax.process_index() == 0  # in multi-host runs one process writes the files
+    fingerprint = rundir.result_config(to_dict(run))
+    check_memory(run)
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+        lock = rundir.Lock(out_dir).acquire() if lead else None
+    except OSError as e:
+        raise ConfigError(f"cannot write the output directory {out_dir}: {e.strerror or e}") from None
+    try:
+        prior = rundir.inspect(out_dir, fingerprint, run.n_episodes, run.chunk_episodes)
+        if prior.complete:
+            log(f"{out_dir} already holds this run, complete; nothing to do (its results: summary.json)")
+            with open(os.path.join(out_dir, "summary.json")) as f:
+                return json.load(f)
+        if lead:  # the fingerprint first: every later file is this configuration's
+            lock.claim()
+            rundir.begin(out_dir, fingerprint)
+        with open(os.path.join(out_dir, "sweep.log"), "a") if lead else open(os.devnull, "w") as logfile:
+            def say(line: str) -> None:
+                logfile.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} {line}\n")
+                logfile.flush()
+                log(line)
+
+            return _execute(run, out_dir, say, runner or Runner(run), prior, lead)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Prior, lead: bool) -> dict:
     import orbax.checkpoint as ocp
 
-    lead = jax.process_index() == 0  # in multi-host runs one process writes the files
-    os.makedirs(out_dir, exist_ok=True)
-    runner = Runner(run) if runner is None else runner
     assert runner.run == run
     C, S = len(run.conditions), run.n_seeds
     trials = run.agent.readout.trials_per_update
-    n_chunks = run.n_episodes // run.chunk_episodes
     metrics = empty_metrics(run)
 
     t0 = time.time()
@@ -159,70 +219,112 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
         chunk_compiled.result()
     startup_s = time.time() - t0  # compiling (or loading from the cache) and the first evaluation
     log(f"programs compiled and the untrained agent evaluated in {startup_s:.1f} s")
-    ckpt_dir = os.path.abspath(os.path.join(out_dir, "checkpoints"))
-    manager = ocp.CheckpointManager(ckpt_dir, options=ocp.CheckpointManagerOptions(max_to_keep=2, create=True))
-    fingerprint = json.dumps(_result_config(run), sort_keys=True)
-    fp_path = os.path.join(out_dir, "checkpoints", "fingerprint.json")
-    start_chunk = 0
-    latest = manager.latest_step()
-    if latest is not None:
-        if not os.path.exists(fp_path) or open(fp_path).read() != fingerprint:
-            raise ConfigError(f"{out_dir} holds checkpoints of a different configuration; "
-                              "choose another output directory (hydra.run.dir=...) or delete it")
-        state, metrics = restore_checkpoint(manager, latest, state, run)
-        start_chunk = latest
-        log(f"resumed from checkpoint after {start_chunk * run.chunk_episodes} episodes")
-    elif lead:
-        results.atomic_write(fp_path, fingerprint)
+    ckpt_dir = os.path.abspath(os.path.join(out_dir, rundir.CHECKPOINTS))
+    # synchronous saves: a checkpoint announced by the progress line is on disk
+    options = ocp.CheckpointManagerOptions(max_to_keep=2, create=True, enable_async_checkpointing=False)
+    manager = ocp.CheckpointManager(ckpt_dir, options=options)
+    done, wall_before = 0, 0.0
+    if prior.episodes_done:
+        done, state, metrics, wall_before = restore_latest(manager, out_dir, state, run, log)
+        if (run.n_episodes - done) % run.chunk_episodes:
+            raise ConfigError(f"{out_dir}: the readable checkpoint is after {done} episodes; resume with a "
+                              f"chunk_episodes that divides the remaining {run.n_episodes - done}")
+        extended = f"; extending the run of {prior.run_episodes} to {run.n_episodes} episodes" \
+            if prior.run_episodes < run.n_episodes else ""
+        log(f"resumed from the checkpoint after {done} episodes{extended}")
     if lead:  # only now: a refused rerun must not overwrite the config of the run it would mix with
         results.atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
 
     t_run = time.time()
-    for chunk in range(start_chunk, n_chunks):
+    chunks_left = (run.n_episodes - done) // run.chunk_episodes
+    for i in range(chunks_left):
         state, m = runner.run_chunk(state, runner.conditions)
         m = runner.grid(m)  # (C, S, updates, trials)
         nan = np.asarray(m["nan_step"]) >= 0
         if nan.any():
             c, s, u, k = np.argwhere(nan)[0]
-            episode = chunk * run.chunk_episodes + u * trials + k
             raise PhysicsError(
-                f"non-finite physics state in condition {run.conditions[c].name!r}, seed {s}, episode {episode}, "
-                f"control step {int(m['nan_step'][c, s, u, k])}; nothing of this chunk was written")
-        sl = slice(chunk * run.chunk_episodes, (chunk + 1) * run.chunk_episodes)
+                f"non-finite physics state in condition {run.conditions[c].name!r}, seed {s}, episode "
+                f"{done + u * trials + k}, control step {int(m['nan_step'][c, s, u, k])}; nothing of this chunk "
+                f"was written (the last checkpoint is after {done} episodes)")
+        finite = runner.grid(runner.weights_finite(state))  # (C, S)
+        if not finite.all():
+            c, s = np.argwhere(~finite)[0]
+            raise LearningError(
+                f"the readout weights became non-finite in condition {run.conditions[c].name!r}, seed {s}, "
+                f"within episodes {done}-{done + run.chunk_episodes - 1} (learning rate too large?); nothing of "
+                f"this chunk was written (the last checkpoint is after {done} episodes)")
+        sl = slice(done, done + run.chunk_episodes)
         for k in metrics:
             metrics[k][:, :, sl] = np.asarray(m[k]).reshape(C, S, -1)
-        manager.save(chunk + 1, args=ocp.args.StandardSave({"state": _to_saveable(state, run), "metrics": metrics}))
-        done = (chunk + 1) * run.chunk_episodes
-        elapsed = time.time() - t_run
-        rate = elapsed / max(chunk + 1 - start_chunk, 1)
+        done += run.chunk_episodes
+        wall_s = wall_before + time.time() - t0
+        manager.save(done, args=ocp.args.StandardSave(
+            {"state": _to_saveable(state, run), "metrics": {k: v[:, :, :done] for k, v in metrics.items()},
+             "wall_s": np.float64(wall_s)}))
+        rate = (time.time() - t_run) / (i + 1)
         log(f"[{done:>6}/{run.n_episodes} episodes] success {metrics['success'][:, :, sl].mean():.2f} "
-            f"(last chunk, all lanes) | elapsed {_fmt(time.time() - t0)} | remaining ~{_fmt(rate * (n_chunks - chunk - 1))}")
+            f"(last chunk, all lanes) | elapsed {_fmt(wall_s)} | remaining ~{_fmt(rate * (chunks_left - i - 1))}")
     manager.wait_until_finished()
+    manager.close()
 
     after = runner.grid(runner.evaluate(state))
-    summary = results.write_all(run, out_dir, metrics, before, after, wall_s=time.time() - t0, write=lead,
+    wall_s = wall_before + time.time() - t0
+    summary = results.write_all(run, out_dir, metrics, before, after, wall_s=wall_s, write=lead,
                                 extra={"startup_s": round(startup_s, 2)})
     for name, c in summary["conditions"].items():
         ev = summary["evaluation"][name]
         log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"
             f"{c['final_success_iqr'][1]:.2f}), episodes to 90 %: {c['episodes_to_90pct']}, to 95 %: "
             f"{c['episodes_to_95pct']}; evaluation {ev['success_before']:.2f} -> {ev['success_after']:.2f}")
+    if lead:
+        rundir.finish(out_dir, {"finished": time.strftime("%Y-%m-%d %H:%M:%S"), "episodes": run.n_episodes,
+                                "wall_s": summary["wall_s"]})
+    log(f"complete: results in {out_dir}")
     return summary
 
 
-def empty_metrics(run: RunConfig) -> dict:
+def empty_metrics(run: RunConfig, n_episodes: int | None = None) -> dict:
     """The per-episode table, (conditions, seeds, episodes) per column, before any episode."""
-    shape = (len(run.conditions), run.n_seeds, run.n_episodes)
+    shape = (len(run.conditions), run.n_seeds, run.n_episodes if n_episodes is None else n_episodes)
     return {k: np.zeros(shape, dt) for k, dt in (("success", bool), ("ret", np.float32), ("length", np.int32))}
 
 
-def restore_checkpoint(manager, step: int, fresh, run: RunConfig):
-    """(state, metrics) of checkpoint `step`; `fresh` is the state `init` gives for `run`."""
+def restore_checkpoint(manager, episodes: int, fresh, run: RunConfig):
+    """(state, metrics (C, S, run.n_episodes) filled up to `episodes`, wall seconds so far) of the
+    checkpoint after `episodes` episodes; `fresh` is the state `init` gives for `run`. Raises
+    ValueError if the checkpoint's update count disagrees with its step."""
     import orbax.checkpoint as ocp
 
-    target = {"state": _to_saveable(fresh, run), "metrics": empty_metrics(run)}
-    restored = manager.restore(step, args=ocp.args.StandardRestore(target))
-    return _from_saveable(restored["state"], fresh), {k: np.asarray(v) for k, v in restored["metrics"].items()}
+    target = {"state": _to_saveable(fresh, run), "metrics": empty_metrics(run, episodes), "wall_s": np.float64(0)}
+    restored = manager.restore(episodes, args=ocp.args.StandardRestore(target))
+    state = _from_saveable(restored["state"], fresh)
+    updates = np.asarray(jax.device_get(state.updates_done))
+    if not (updates * run.agent.readout.trials_per_update == episodes).all():
+        raise ValueError(f"its update counts ({updates.min()}-{updates.max()}) do not match {episodes} episodes")
+    metrics = empty_metrics(run)
+    for k, v in restored["metrics"].items():
+        metrics[k][:, :, :episodes] = np.asarray(v)
+    return state, metrics, float(restored["wall_s"])
+
+
+def restore_latest(manager, out_dir: str, fresh, run: RunConfig, log):
+    """(episodes, state, metrics, wall seconds) of the newest readable checkpoint. An unreadable
+    one is moved to `checkpoints_unreadable/` with a warning and the previous one is tried."""
+    for episodes in rundir.checkpoint_steps(out_dir):
+        try:
+            return (episodes, *restore_checkpoint(manager, episodes, fresh, run))
+        except Exception as e:  # orbax raises many types for a damaged checkpoint
+            reason = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
+            bad = os.path.join(out_dir, "checkpoints_unreadable", str(episodes))
+            os.makedirs(os.path.dirname(bad), exist_ok=True)
+            shutil.rmtree(bad, ignore_errors=True)
+            os.replace(os.path.join(out_dir, rundir.CHECKPOINTS, str(episodes)), bad)
+            manager.reload()
+            log(f"warning: the checkpoint after {episodes} episodes is unreadable ({reason}); moved to {bad}, "
+                "trying the previous one")
+    raise ConfigError(f"{out_dir}: no readable checkpoint is left (unreadable ones are in "
+                      "checkpoints_unreadable/); delete the directory to start the run anew")
 
 
 def _to_saveable(state, run: RunConfig) -> dict:
@@ -251,11 +353,34 @@ def use_compilation_cache(run: RunConfig) -> None:
         jax.config.update("jax_compilation_cache_dir", os.path.abspath(os.path.expanduser(run.compilation_cache_dir)))
 
 
-@hydra.main(version_base=None, config_path="../conf", config_name="config")
-def main(cfg: DictConfig) -> None:
-    logging.getLogger("absl").setLevel(logging.WARNING)  # orbax's per-save chatter
+USAGE = """usage: python -m airhockey_jax.sweep [+experiment=NAME] [KEY=VALUE ...]
+
+Runs an experiment (conf/experiment/NAME.yaml) with Hydra overrides of conf/config.yaml, into
+hydra.run.dir (default outputs/<name>); rerun the same command to resume an interrupted run."""
+
+
+def _quiet() -> None:
+    """Silence the libraries' start-up chatter (JAX's platform probes, orbax's per-save lines)."""
+    for name in ("absl", "jax._src.xla_bridge", "jax._src.compiler", "orbax"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+    os.environ.setdefault("GRPC_VERBOSITY", "ERROR")
+
+
+def main(argv=None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if any(a in ("-h", "--help") for a in argv):
+        print(USAGE)
+        return
+    flags = [a for a in argv if a.startswith("-")]
+    if flags:
+        print(f"configuration error: unknown option(s) {flags}; only KEY=VALUE overrides are taken\n{USAGE}",
+              file=sys.stderr)
+        sys.exit(2)
+    _quiet()
     try:
-        run = build_run_config(OmegaConf.to_container(cfg, resolve=True))
+        data, out_dir = compose(argv)
+        run = build_run_config(data)
     except ConfigError as e:
         print(f"configuration error: {e}", file=sys.stderr)
         sys.exit(2)
@@ -264,16 +389,20 @@ def main(cfg: DictConfig) -> None:
         jax.distributed.initialize(coordinator_address=d.coordinator_address, num_processes=d.num_processes,
                                    process_id=d.process_id)
     use_compilation_cache(run)
-    out_dir = hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
     print(f"airhockey_jax: {run.name}: {len(run.conditions)} condition(s) x {run.n_seeds} seed(s) x "
-          f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, on {jax.device_count()} "
-          f"{jax.devices()[0].platform} device(s); "
-          f"writing to {out_dir}", flush=True)
+          f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, {run.env.mjx_impl} physics, on "
+          f"{jax.device_count()} {jax.devices()[0].platform} device(s); writing to {out_dir}", flush=True)
     try:
         execute(run, out_dir, log=lambda s: print(s, flush=True))
-    except (ConfigError, PhysicsError) as e:
+    except (ConfigError, PhysicsError, LearningError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt:
+        steps = rundir.checkpoint_steps(out_dir)
+        kept = f"its last checkpoint is after {steps[0]} episodes" if steps else "no checkpoint was written yet"
+        print(f"\ninterrupted: {out_dir} keeps what finished ({kept}); rerun the same command to resume",
+              file=sys.stderr)
+        sys.exit(130)
 
 
 if __name__ == "__main__":

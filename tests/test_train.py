@@ -5,6 +5,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 
 import jax
 import jax.numpy as jnp
@@ -308,7 +309,11 @@ def test_nan_blow_up_is_reported_and_not_written(tmp_path):
     [
         ({"n_seeds": -1}, "n_seeds"),
         ({"n_episodes": 5}, "multiple"),
-        ({"agent": {"reservoir": {"n_neuron": 10}}}, "unknown config key"),
+        ({"agent": {"reservoir": {"n_neuron": 10}}}, r"unknown config key\(s\) \['agent\.reservoir\.n_neuron'\]"),
+        ({"agent": {"readout": {"learning_rate": float("inf")}}}, "agent.readout.learning_rate must be a finite"),
+        ({"conditions": [{"name": "c", "heading_deg": float("nan")}]}, r"conditions\[0\]\.heading_deg must be a finite"),
+        ({"conditions": [{"name": "c", "speed_max_mps": float("inf")}]}, "speed_max_mps must be a finite"),
+        ({"compilation_cache_dir": __file__}, "is a file, not a directory"),
         ({"agent": {"readout": {"learning_rate": "fast"}}}, "learning_rate must be a number"),
         ({"agent": {"readout": {"optimizer": "rmsprop"}}}, "optimizer"),
         ({"conditions": [{"name": "bad", "speed_min_mps": 2.0, "speed_max_mps": 1.0}]}, "min > max"),
@@ -347,8 +352,9 @@ def test_config_yaml_mirrors_the_dataclasses():
     data.pop("defaults")  # Hydra's directives, not part of the run's configuration
     defaults = RunConfig()
     assert data["env"]["mjx_impl"] == defaults.env.mjx_impl == "auto"
+    # the run records its machine's physics choice and the cache directory as an absolute path
     assert to_dict(build_run_config(data)) == to_dict(dataclasses.replace(defaults, env=defaults.env.resolve(
-        jax.default_backend())))
+        jax.default_backend()), compilation_cache_dir=os.path.abspath(defaults.compilation_cache_dir)))
 
 
 def test_auto_physics_is_planar_on_a_gpu_and_mjx_elsewhere():
@@ -394,8 +400,10 @@ def test_cli_rejects_unknown_experiment_and_bad_values():
     cmd = [sys.executable, "-m", "airhockey_jax.sweep"]
     bad = subprocess.run(cmd + ["+experiment=nope"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode != 0 and "experiment" in bad.stderr and "nope" in bad.stderr
-    neg = subprocess.run(cmd + ["n_seeds=-2", "hydra.run.dir=/tmp/_ahj_never"], capture_output=True, text=True, cwd=ROOT)
+    never = os.path.join(tempfile.mkdtemp(), "never")
+    neg = subprocess.run(cmd + ["n_seeds=-2", f"hydra.run.dir={never}"], capture_output=True, text=True, cwd=ROOT)
     assert neg.returncode == 2 and "n_seeds must be >= 1" in neg.stderr
+    assert not os.path.exists(never)  # a rejected config creates nothing
 
 
 def test_learning_improves_on_the_stationary_puck():

@@ -1,0 +1,161 @@
+"""A run's output directory: its lock, its fingerprint, its completeness marker.
+
+Everything here runs before anything is compiled, so a rerun that cannot go on is refused in
+one line and leaves the directory as it was:
+
+* `.lock` is held (an `flock`, released by the kernel when the process ends, also on kill -9)
+  by the one process that writes into the directory; it names that process once it writes.
+* `fingerprint.json` is the configuration that determines the results (`result_config`); a
+  rerun with another one is refused, naming the keys that differ. Only `n_episodes` may grow:
+  the run is then extended from its last checkpoint (the training loop does not depend on it).
+* `COMPLETE` is written last, after every result file; a rerun of a complete run with the same
+  configuration reports it and exits without compiling.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fcntl
+import json
+import os
+import socket
+import sys
+import time
+from typing import Optional
+
+from airhockey_jax.config import ConfigError
+
+LOCK, FINGERPRINT, COMPLETE, CHECKPOINTS = ".lock", "fingerprint.json", "COMPLETE", "checkpoints"
+# files a run writes: a directory holding any of them without a fingerprint is another run's
+RESULT_FILES = ("episodes.csv", "summary.json", "config.yaml", "paper_comparison.md", CHECKPOINTS)
+# keys of the run config that do not change results (chunking, evaluation count, devices, cache)
+NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir")
+
+
+def result_config(run_dict: dict) -> dict:
+    """The parts of a run's config (as `experiment.to_dict` gives it) that determine results."""
+    return {k: v for k, v in run_dict.items() if k not in NOT_RESULTS}
+
+
+def _flat(d, prefix=""):
+    if isinstance(d, dict):
+        out = {}
+        for k, v in d.items():
+            out.update(_flat(v, f"{prefix}.{k}" if prefix else k))
+        return out
+    if isinstance(d, list) and d and all(isinstance(v, dict) for v in d):
+        out = {f"{prefix}.len": len(d)}
+        for i, v in enumerate(d):
+            out.update(_flat(v, f"{prefix}[{i}]"))
+        return out
+    return {prefix: d}
+
+
+def differing_keys(old: dict, new: dict) -> list:
+    """['key (old -> new)', ...] for every leaf that differs between two config dicts."""
+    a, b = _flat(old), _flat(new)
+    return [f"{k} ({a.get(k, '<absent>')!r} -> {b.get(k, '<absent>')!r})" for k in sorted(set(a) | set(b))
+            if a.get(k, "<absent>") != b.get(k, "<absent>")]
+
+
+class Lock:
+    """Exclusive hold of a run directory; `holder` is written into the lock file."""
+
+    def __init__(self, out_dir: str):
+        self.path = os.path.join(out_dir, LOCK)
+        self.fd: Optional[int] = None
+
+    def acquire(self) -> "Lock":
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 4096).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise ConfigError(f"{os.path.dirname(self.path)} is in use by {holder}; wait for that run to end "
+                              "or choose another output directory (hydra.run.dir=...)") from None
+        self.fd = fd
+        return self
+
+    def claim(self) -> None:
+        """Name this process as the holder in the lock file (once it is going to write)."""
+        os.ftruncate(self.fd, 0)
+        holder = f"pid {os.getpid()} on {socket.gethostname()} since {time.strftime('%Y-%m-%d %H:%M:%S')}"
+        os.pwrite(self.fd, f"{holder} ({' '.join(sys.argv)})\n".encode(), 0)
+
+    def release(self) -> None:
+        if self.fd is not None:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+@dataclasses.dataclass(frozen=True)
+class Prior:
+    """What a run directory already holds for this configuration."""
+
+    episodes_done: int = 0  # episodes of the newest checkpoint (0: none)
+    run_episodes: int = 0  # n_episodes of the run the directory holds (0: none)
+    complete: bool = False  # COMPLETE is there and the fingerprints are equal
+
+
+def checkpoint_steps(out_dir: str) -> list:
+    """Episodes done of each checkpoint in the directory, newest first (orbax's step folders)."""
+    d = os.path.join(out_dir, CHECKPOINTS)
+    if not os.path.isdir(d):
+        return []
+    return sorted((int(f) for f in os.listdir(d) if f.isdigit() and os.path.isdir(os.path.join(d, f))), reverse=True)
+
+
+def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: int) -> Prior:
+    """Check that a run of `fingerprint` may write into out_dir; raises ConfigError otherwise."""
+    fp_path = os.path.join(out_dir, FINGERPRINT)
+    present = [f for f in RESULT_FILES if os.path.exists(os.path.join(out_dir, f))]
+    if not os.path.exists(fp_path):
+        if present:
+            raise ConfigError(f"{out_dir} holds {', '.join(present)} but no {FINGERPRINT}, so the configuration "
+                              "that made them is unknown; choose another output directory or delete them")
+        return Prior()
+    try:
+        old = json.loads(open(fp_path).read())
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"{fp_path} is unreadable ({e}); choose another output directory") from None
+    old_episodes, new_episodes = old.get("n_episodes"), fingerprint.get("n_episodes")
+    diff = differing_keys({**old, "n_episodes": 0}, {**fingerprint, "n_episodes": 0})
+    if diff:
+        raise ConfigError(f"{out_dir} holds a run of a different configuration, which differs in "
+                          f"{'; '.join(diff)}; choose another output directory (hydra.run.dir=...)")
+    steps = checkpoint_steps(out_dir)
+    done = steps[0] if steps else 0
+    if new_episodes < old_episodes:
+        raise ConfigError(f"{out_dir} holds a run of {old_episodes} episodes; n_episodes={new_episodes} would "
+                          f"shorten it (a run can only be extended: n_episodes >= {old_episodes})")
+    complete = os.path.exists(os.path.join(out_dir, COMPLETE)) and new_episodes == old_episodes
+    if not complete and (n_episodes - done) % chunk_episodes:
+        raise ConfigError(f"{out_dir} holds a checkpoint after {done} episodes: the remaining {n_episodes - done} "
+                          f"are not a whole number of chunks of chunk_episodes={chunk_episodes}; resume with a "
+                          f"chunk_episodes that divides {n_episodes - done}")
+    return Prior(episodes_done=done, run_episodes=old_episodes, complete=complete)
+
+
+def begin(out_dir: str, fingerprint: dict) -> None:
+    """Record the fingerprint (before the first result is written) and clear the COMPLETE marker."""
+    from airhockey_jax.results import atomic_write
+
+    marker = os.path.join(out_dir, COMPLETE)
+    if os.path.exists(marker):
+        os.remove(marker)
+    atomic_write(os.path.join(out_dir, FINGERPRINT), json.dumps(fingerprint, sort_keys=True))
+
+
+def finish(out_dir: str, record: dict) -> None:
+    """Write the COMPLETE marker: the last file of a finished run."""
+    from airhockey_jax.results import atomic_write
+
+    atomic_write(os.path.join(out_dir, COMPLETE), json.dumps(record, indent=1))

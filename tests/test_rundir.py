@@ -1,0 +1,177 @@
+"""A run directory never lies: resume with another chunk size, locks, refusals that write
+nothing, the fingerprint beside the results, corrupt checkpoints, non-finite learning, records."""
+
+import dataclasses
+import json
+import math
+import os
+import pathlib
+import time
+
+import jax
+import pytest
+from test_train import BACKEND_COMPILE, tiny_run
+
+from airhockey_jax import rundir, sweep
+from airhockey_jax.config import ConfigError, ReadoutConfig
+from airhockey_jax.sweep import LearningError, Runner, execute
+
+
+class _Interrupt(Exception):
+    pass
+
+
+def _interrupt_after(episodes: int):
+    def log(msg):
+        if msg.startswith(f"[{episodes:>6}/"):  # printed once that checkpoint is on disk
+            raise _Interrupt
+    return log
+
+
+def _snapshot(d: pathlib.Path) -> dict:
+    return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+class _Compiles:
+    """Counts XLA compiles while active."""
+
+    def __enter__(self):
+        self.n = 0
+        self._fn = lambda event, secs, **kw: setattr(self, "n", self.n + 1) if event == BACKEND_COMPILE else None
+        jax.monitoring.register_event_duration_secs_listener(self._fn)
+        return self
+
+    def __exit__(self, *exc):
+        jax.monitoring.unregister_event_duration_listener(self._fn)
+
+
+def test_resume_with_another_chunk_size_is_exact_or_refused(tmp_path):
+    """Checkpoints are keyed by episodes done: a run interrupted after 4 of 12 episodes (chunks
+    of 2) resumes with chunks of 4 to exactly the uninterrupted result; chunks of 6, which do
+    not divide the remaining 8 episodes, are refused before compiling, and write nothing."""
+    run2, run4 = tiny_run(n_episodes=12, chunk_episodes=2), tiny_run(n_episodes=12, chunk_episodes=4)
+    ref = execute(run4, str(tmp_path / "ref"), log=lambda s: None)
+    out = tmp_path / "b"
+    with pytest.raises(_Interrupt):
+        execute(run2, str(out), log=_interrupt_after(4))
+    assert rundir.checkpoint_steps(str(out)) == [4, 2] and not (out / rundir.COMPLETE).exists()
+    before = _snapshot(out)
+    with _Compiles() as c, pytest.raises(ConfigError, match="after 4 episodes.*divides 8"):
+        execute(dataclasses.replace(run2, chunk_episodes=6), str(out), log=lambda s: None)
+    assert c.n == 0 and _snapshot(out) == before
+    logs, t0 = [], time.time()
+    resumed = execute(run4, str(out), log=logs.append)
+    assert "resumed from the checkpoint after 4 episodes" in logs
+    assert resumed["wall_s"] > time.time() - t0  # the wall time counts the interrupted process too
+    assert resumed["conditions"] == ref["conditions"] and resumed["evaluation"] == ref["evaluation"]
+    assert (out / "episodes.csv").read_text() == (tmp_path / "ref" / "episodes.csv").read_text()
+    assert json.loads((out / rundir.COMPLETE).read_text())["wall_s"] == resumed["wall_s"]
+    log_text = (out / "sweep.log").read_text()
+    assert "[     4/12 episodes]" in log_text and "[    12/12 episodes]" in log_text and "complete" in log_text
+
+
+def test_a_complete_run_is_reported_not_rerun_and_can_be_extended(tmp_path):
+    run = tiny_run()
+    out = tmp_path / "a"
+    execute(run, str(out), log=lambda s: None)
+    before = _snapshot(out)
+    with _Compiles() as c:
+        again = execute(run, str(out), log=lambda s: None)
+    assert c.n == 0 and _snapshot(out) == before  # wall_s and startup_s are not overwritten
+    assert again == json.loads((out / "summary.json").read_text())
+    with pytest.raises(ConfigError, match="only be extended"):
+        execute(tiny_run(n_episodes=2), str(out), log=lambda s: None)
+    assert _snapshot(out) == before
+    # extending 4 -> 8 episodes gives the 8-episode run
+    longer = tiny_run(n_episodes=8)
+    logs = []
+    ext = execute(longer, str(out), log=logs.append)
+    assert any("extending the run of 4 to 8 episodes" in line for line in logs)
+    full = execute(longer, str(tmp_path / "full"), log=lambda s: None)
+    assert ext["conditions"] == full["conditions"]
+    assert (out / "episodes.csv").read_text() == (tmp_path / "full" / "episodes.csv").read_text()
+
+
+def test_a_held_directory_is_refused_naming_its_holder(tmp_path):
+    with rundir.Lock(str(tmp_path)) as held:
+        held.claim()
+        before = _snapshot(tmp_path)
+        with pytest.raises(ConfigError, match=rf"in use by pid {os.getpid()} on"):
+            execute(tiny_run(), str(tmp_path), log=lambda s: None)
+        assert _snapshot(tmp_path) == before
+    rundir.Lock(str(tmp_path)).acquire().release()  # released with its holder
+
+
+def test_another_configuration_is_refused_before_compiling_even_without_checkpoints(tmp_path):
+    run = tiny_run()
+    execute(run, str(tmp_path), log=lambda s: None)
+    other = dataclasses.replace(run, seed=5, agent=dataclasses.replace(
+        run.agent, readout=dataclasses.replace(run.agent.readout, learning_rate=2e-3)))
+    before = _snapshot(tmp_path)
+    with _Compiles() as c, pytest.raises(ConfigError, match=r"agent\.readout\.learning_rate \(0\.001 -> 0\.002\); "
+                                                            r"seed \(0 -> 5\)"):
+        execute(other, str(tmp_path), log=lambda s: None)
+    assert c.n == 0 and _snapshot(tmp_path) == before
+    # the fingerprint lives beside the results: deleting checkpoints/ does not disarm the guard
+    import shutil
+
+    shutil.rmtree(tmp_path / "checkpoints")
+    with pytest.raises(ConfigError, match="different configuration"):
+        execute(other, str(tmp_path), log=lambda s: None)
+    # results without a fingerprint are refused as of unknown origin, not as "different"
+    (tmp_path / rundir.FINGERPRINT).unlink()
+    with pytest.raises(ConfigError, match="no fingerprint.json"):
+        execute(run, str(tmp_path), log=lambda s: None)
+
+
+def test_a_corrupt_latest_checkpoint_falls_back_to_the_previous_one(tmp_path):
+    run = tiny_run(n_episodes=6)
+    ref = execute(run, str(tmp_path / "ref"), log=lambda s: None)
+    out = tmp_path / "b"
+    with pytest.raises(_Interrupt):
+        execute(run, str(out), log=_interrupt_after(4))
+    for f in (out / "checkpoints" / "4").rglob("*"):
+        if f.is_file():
+            f.write_bytes(b"\0garbage")
+    logs = []
+    resumed = execute(run, str(out), log=logs.append)
+    assert any(line.startswith("warning: the checkpoint after 4 episodes is unreadable") for line in logs)
+    assert "resumed from the checkpoint after 2 episodes" in logs
+    assert resumed["conditions"] == ref["conditions"]
+    assert (out / "episodes.csv").read_text() == (tmp_path / "ref" / "episodes.csv").read_text()
+    assert (out / "checkpoints_unreadable" / "4").is_dir()
+
+
+def test_non_finite_learned_state_stops_the_run(tmp_path):
+    run = tiny_run(agent=dataclasses.replace(tiny_run().agent, readout=ReadoutConfig(learning_rate=math.inf)))
+    with pytest.raises(LearningError, match=r"readout weights became non-finite in condition '\w+', seed \d"):
+        execute(run, str(tmp_path), log=lambda s: None)
+    assert not (tmp_path / "summary.json").exists() and not (tmp_path / rundir.COMPLETE).exists()
+
+
+def test_a_run_too_large_for_memory_is_refused_before_compiling(tmp_path):
+    with _Compiles() as c, pytest.raises(ConfigError, match="GiB per device"):
+        execute(tiny_run(n_seeds=10**9), str(tmp_path), log=lambda s: None)
+    assert c.n == 0
+
+
+def test_interrupt_prints_one_line_with_the_way_to_resume(tmp_path, monkeypatch, capsys):
+    def interrupted(run, out_dir, log):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep, "execute", interrupted)
+    with pytest.raises(SystemExit) as exit_:
+        sweep.main(["+experiment=smoke", f"hydra.run.dir={tmp_path}", "compilation_cache_dir=null"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_.value.code == 130 and len(err) == 1
+    assert "no checkpoint was written yet" in err[0] and "rerun the same command to resume" in err[0]
+
+
+def test_report_of_an_unfinished_run_says_so(tmp_path):
+    from airhockey_jax.report import load_run
+
+    run = tiny_run()
+    with pytest.raises(_Interrupt):
+        execute(run, str(tmp_path), log=_interrupt_after(2))
+    with pytest.raises(ConfigError, match=r"has not finished \(2 of 4 episodes checkpointed\)"):
+        load_run(str(tmp_path))
