@@ -8,8 +8,10 @@ from the reference model (Air Hockey Challenge, MIT) and why:
   *capsules* of half the rim width (0.045 m) whose surface is the inner rim face. The motion is
   planar (slide x, slide y, yaw), so in the plane of motion sphere-capsule and sphere-sphere
   contacts are exactly the cylinder-box and cylinder-cylinder contacts of the reference, and both
-  are analytic in MJX (no iterative collision solver). Capsule end caps round the goal-mouth
-  corners with a 0.045 m radius; the mouth is 0.25 m wide at the rim face.
+  are analytic in MJX (no iterative collision solver). The end rims' capsules start one radius
+  beyond the goal mouth's edge (|y| = goal_half_width_m + rim_radius_m), so their end caps reach
+  |y| = goal_half_width_m on the capsule axis: a puck crossing the end line passes untouched
+  for |y| < goal_half_width_m - puck_radius_m (0.093 m), as through the reference's box rims.
 * Explicit contact pairs: puck-rim (6) and puck-mallet (1) only. The reference excludes the arm
   from the rims and the puck floats on an air cushion, so nothing else can touch.
 * The mallet-puck pair is frictionless (the reference mallet has friction 0); it has condim 3
@@ -52,10 +54,10 @@ def make_mjcf(cfg: EnvConfig) -> str:
     rims = {
         "rim_left": ((-ext, yr, z), (ext, yr, z)),
         "rim_right": ((-ext, -yr, z), (ext, -yr, z)),
-        "rim_home_l": ((-xr, g, z), (-xr, W + 2 * R, z)),
-        "rim_home_r": ((-xr, -g, z), (-xr, -W - 2 * R, z)),
-        "rim_away_l": ((xr, g, z), (xr, W + 2 * R, z)),
-        "rim_away_r": ((xr, -g, z), (xr, -W - 2 * R, z)),
+        "rim_home_l": ((-xr, g + R, z), (-xr, W + 2 * R, z)),
+        "rim_home_r": ((-xr, -g - R, z), (-xr, -W - 2 * R, z)),
+        "rim_away_l": ((xr, g + R, z), (xr, W + 2 * R, z)),
+        "rim_away_r": ((xr, -g - R, z), (xr, -W - 2 * R, z)),
     }
     rim_xml = "\n".join(
         f'    <geom name="{n}" type="capsule" size="{R}" fromto="{_v(*p0, *p1)}" rgba="0.6 0.6 0.6 1"'

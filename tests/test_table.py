@@ -163,3 +163,17 @@ def test_fused_static_bodies_keep_the_dynamics(env_cfg):
     qvel[:3] = (1.0, -1.5, 2.0)  # the arm moves too, so the fused links' inertia matters
     a, b = (_mujoco_run(m, qpos, qvel, 400, dofs=slice(0, 6)) for m in models)  # arm and puck
     np.testing.assert_allclose(b, a, atol=1e-9)
+
+
+def test_goal_mouths_pass_as_the_reference_box_rims_do(env_cfg):
+    """The reference's end rims are boxes ending at |y| = 0.125 m: a puck crossing the end line
+    straight passes untouched for |y| < 0.125 - 0.03165 = 0.093 m, and touches the rim beyond."""
+    t = env_cfg.table
+    model = make_model(env_cfg)
+    clear = t.goal_half_width_m - t.puck_radius_m
+    for y, untouched in ((0.0, True), (clear - 0.003, True), (clear + 0.005, False)):
+        traj = _mujoco_run(model, *_puck_state(0.6, y, 1.5, 0.0), 400)  # (step, [x, y, yaw, vx, vy, wyaw])
+        touched = np.abs(traj[:, 4]).max() > 1e-3 or np.abs(traj[:, 5]).max() > 1e-3
+        assert touched != untouched, (y, np.abs(traj[:, 4]).max())
+        if untouched:
+            assert traj[-1, 0] > t.half_length_m + t.rim_radius_m  # through the mouth
