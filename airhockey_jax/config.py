@@ -233,8 +233,13 @@ class ReservoirConfig:
     """DYNAP-SE-like AdEx reservoir (FACTS §5). Currents in pA, times in ms."""
 
     n_neurons: int = 1020
-    fan_in: int = 8  # random input connections per neuron
+    fan_in: int = 8  # random input connections per neuron (see `connectivity`)
     max_multiplicity: int = 4  # integer weight multiplicity 1..max
+    # "distinct": fan_in distinct generators, each of multiplicity 1..max (total weight up to
+    # fan_in x max). "partition": fan_in connections in total, split into multiplicities 1..max
+    # over distinct generators (the Pong predecessor's `set_all_to_all`: about 3.6 generators
+    # and total weight fan_in per neuron for 8 and 4)
+    connectivity: str = "distinct"
     dt_ms: float = 1.0
     tau_mem_ms: float = 20.0
     tau_syn_ms: float = 10.0
@@ -251,18 +256,24 @@ class ReservoirConfig:
     ahp_jump_pA: float = 40.0  # adaptation current added per output spike
     mismatch_cv: float = 0.2  # multiplicative Gaussian device mismatch, per neuron and parameter
     noise_pA: float = 0.0  # std of white current noise per 1 ms step (0 = deterministic)
+    # control windows the reservoir and the readout filter run on an episode's first observation
+    # before its first action (0: both start at rest, as the paper's per-episode reset reads)
+    preroll_windows: int = 0
     scan_unroll: int = 20  # time steps per loop iteration on the accelerator (speed only, same result)
 
     def validate(self) -> None:
         _check(self.n_neurons >= 1, f"reservoir.n_neurons must be >= 1, got {self.n_neurons}")
         _check(1 <= self.fan_in, "reservoir.fan_in must be >= 1")
         _check(self.max_multiplicity >= 1, "reservoir.max_multiplicity must be >= 1")
+        _check(self.connectivity in ("distinct", "partition"),
+               f"reservoir.connectivity must be 'distinct' or 'partition', got {self.connectivity!r}")
         for name in ("dt_ms", "tau_mem_ms", "tau_syn_ms", "tau_ahp_ms", "gain_ratio", "threshold_pA"):
             _check(getattr(self, name) > 0, f"reservoir.{name} must be positive")
         _check(self.refractory_ms >= 0 and self.mismatch_cv >= 0 and self.noise_pA >= 0,
                "reservoir.refractory_ms, mismatch_cv and noise_pA must be >= 0")
         _check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
         _check(self.scan_unroll >= 1, "reservoir.scan_unroll must be >= 1")
+        _check(self.preroll_windows >= 0, f"reservoir.preroll_windows must be >= 0, got {self.preroll_windows}")
 
 
 @dataclasses.dataclass(frozen=True)

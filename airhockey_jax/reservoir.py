@@ -13,7 +13,9 @@ dt = 1 ms,
 with g = I_gain / I_tau; when I_mem reaches the threshold the neuron spikes, I_mem is reset and
 held for the refractory period. Every parameter of every neuron carries multiplicative device
 mismatch x (1 + cv N(0, 1)) drawn per reservoir seed, and the fixed random feedforward input
-synapses (fan_in inputs per neuron, integer multiplicity 1..max) come from the same seed.
+synapses (`ReservoirConfig.connectivity`: fan_in distinct inputs per neuron of integer
+multiplicity 1..max, or fan_in connections in total split into such multiplicities) come from
+the same seed.
 """
 
 from __future__ import annotations
@@ -51,9 +53,13 @@ def init_params(key, cfg: ReservoirConfig, n_inputs: int) -> ReservoirParams:
     n = cfg.n_neurons
     k_conn, k_mult, k_mis = jax.random.split(key, 3)
     fan_in = min(cfg.fan_in, n_inputs)
-    # fan_in distinct inputs per neuron: the first fan_in of a random permutation
+    # up to fan_in distinct inputs per neuron: the first fan_in of a random permutation
     order = jnp.argsort(jax.random.uniform(k_conn, (n, n_inputs)), axis=1)[:, :fan_in]
     mult = jax.random.randint(k_mult, (n, fan_in), 1, cfg.max_multiplicity + 1).astype(jnp.float32)
+    if cfg.connectivity == "partition":
+        # draw multiplicities until fan_in connections are used: part k = min(m_k, fan_in - sum_{j<k} m_j)
+        before = jnp.cumsum(mult, axis=1) - mult
+        mult = jnp.clip(fan_in - before, 0.0, mult)
     conn = jnp.zeros((n, n_inputs)).at[jnp.arange(n)[:, None], order].set(mult)
     keys = jax.random.split(k_mis, 7)
     mis = lambda k, v: v * jnp.clip(1.0 + cfg.mismatch_cv * jax.random.normal(k, (n,)), 0.1, None)

@@ -101,14 +101,25 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                           reservoir=res.init_params(k_res, rcfg, n_inputs), key=k_run,
                           updates_done=jnp.zeros((), jnp.int32), baseline=jnp.zeros((), jnp.float32))
 
-    def trial_start(key, condition: Condition, weights):
+    def preroll(obs, reservoir: res.ReservoirParams, condition: Condition, k_steps):
+        """Reservoir state and filtered counts after `preroll_windows` windows on `obs` (window i
+        draws its noise from step key n_steps + i, a key no control step uses)."""
+        neurons, s = res.init_state(rcfg), jnp.zeros(rcfg.n_neurons)
+        spikes = enc.encode(obs, condition.encoder, ecfg, n_window, rcfg.dt_ms * 1e-3)
+        for i in range(rcfg.preroll_windows):
+            neurons, counts = res.run_window(neurons, spikes, reservoir, rcfg, jax.random.fold_in(k_steps, n_steps + i))
+            s = ro.filter_counts(s, counts, ocfg)
+        return neurons, s
+
+    def trial_start(key, condition: Condition, weights, reservoir: res.ReservoirParams):
         """Reset of one trial: its carry and its step key (as `episode` splits the trial key)."""
         k_reset, k_steps = jax.random.split(key)
         obs, env_state = env.reset(k_reset, condition.task)
         zeros_w = jnp.zeros_like(weights)
         tally = dict(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
                      nan_step=jnp.full((), -1, jnp.int32))  # the trial's summary so far
-        carry = dict(env=env_state, obs=obs, neurons=res.init_state(rcfg), s=jnp.zeros(rcfg.n_neurons),
+        neurons, s = preroll(obs, reservoir, condition, k_steps)
+        carry = dict(env=env_state, obs=obs, neurons=neurons, s=s,
                      trace=zeros_w, grad=zeros_w, e_sum=zeros_w, s_sum=jnp.zeros(rcfg.n_neurons),
                      ended=jnp.zeros((), bool), tally=tally)
         return carry, k_steps
@@ -143,7 +154,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
 
     def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key):
         """One trial with fixed weights: (summary, (e-prop gradient G, sum_t e^t, sum_t s^t), trajectory)."""
-        carry0, k_steps = trial_start(key, condition, weights)
+        carry0, k_steps = trial_start(key, condition, weights, reservoir)
         body = lambda c, t: step(c, t, k_steps, weights, reservoir, condition)
         last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
         return last["tally"], (last["grad"], last["e_sum"], last["s_sum"]), traj
@@ -175,11 +186,11 @@ def make_train(cfg: TrainConfig) -> TrainFns:
 
     def run_auto_reset(state: TrainState, condition: Condition, n_updates: int):
         k = ocfg.trials_per_update
-        start = jax.vmap(trial_start, (0, None, None))
+        start = jax.vmap(trial_start, (0, None, None, None))
 
         def new_pair(st):
             key, keys = trial_keys(st)
-            trials, k_steps = start(keys, condition, st.weights)
+            trials, k_steps = start(keys, condition, st.weights, st.reservoir)
             return dict(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
 
         zeros = lambda dt: jnp.zeros((n_updates, k), dt)

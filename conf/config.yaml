@@ -111,6 +111,7 @@ agent:
     n_neurons: 1020
     fan_in: 8
     max_multiplicity: 4
+    connectivity: distinct  # distinct: fan_in generators of multiplicity 1..max; partition: fan_in connections in total (the Pong predecessor)
     dt_ms: 1.0
     tau_mem_ms: 20.0
     tau_syn_ms: 10.0
@@ -128,6 +129,7 @@ agent:
     mismatch_cv: 0.2
     noise_pA: 0.0
     scan_unroll: 20
+    preroll_windows: 0  # windows the reservoir and filter run on the first observation before the first action
   readout:
     n_actions: 2
     filter_frames: 2.0

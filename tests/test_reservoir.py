@@ -77,3 +77,19 @@ def test_noise_option():
     a, b = np.asarray(f(jax.random.key(1))), np.asarray(f(jax.random.key(2)))
     assert a.sum() > 0 and not np.array_equal(a, b)
     np.testing.assert_array_equal(a, np.asarray(f(jax.random.key(1))))
+
+
+def test_partition_connectivity_splits_fan_in_connections_over_distinct_inputs():
+    """`connectivity=partition` (the Pong predecessor's `set_all_to_all`): multiplicities 1..4
+    drawn until the 8 connections are used, each on its own generator: every neuron's total
+    multiplicity is exactly 8, over 2 to 8 distinct inputs (about 3.6 on average); `distinct`
+    gives 8 inputs of multiplicity 1..4 each."""
+    cfg = ReservoirConfig(n_neurons=4000, mismatch_cv=0.0)
+    mult = lambda c: np.asarray(res.init_params(jax.random.key(3), c, 60).w_in_pA) / c.weight_pA
+    part, dist = mult(dataclasses.replace(cfg, connectivity="partition")), mult(cfg)
+    np.testing.assert_array_equal(part.sum(1), 8.0)
+    assert set(np.unique(part)) <= {0.0, 1.0, 2.0, 3.0, 4.0}
+    n_inputs = (part > 0).sum(1)
+    assert n_inputs.min() >= 2 and 3.3 < n_inputs.mean() < 3.9
+    np.testing.assert_array_equal((dist > 0).sum(1), 8)
+    assert 19.0 < dist.sum(1).mean() < 21.0

@@ -13,10 +13,13 @@ import numpy as np
 import pytest
 import yaml
 
+from airhockey_jax import encoder as enc
 from airhockey_jax import readout as ro
+from airhockey_jax import reservoir as res
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig, ReservoirConfig, TableConfig
 from airhockey_jax.experiment import (ConditionConfig, ReadoutOverrides, ReadoutVariant, RunConfig, build_run_config,
                                      conditions_pytree, readout_of, to_dict)
+from airhockey_jax.env import AirHockeyEnv
 from airhockey_jax.sweep import PhysicsError, Runner, execute
 from airhockey_jax.train import make_train
 
@@ -429,3 +432,22 @@ def test_learning_improves_on_the_stationary_puck():
     assert after["length"].mean() <= 0.8 * before["length"].mean()
     online = np.asarray(metrics["success"]).reshape(run.n_seeds, -1)
     assert online[:, -20:].mean() > online[:, :20].mean()
+
+
+def test_preroll_runs_the_reservoir_on_the_first_observation_before_the_first_action(tiny):
+    """`reservoir.preroll_windows = k`: the step-0 filtered counts are those after k + 1 windows
+    of the first observation, from rest (k = 0: the first window alone)."""
+    run, _, conds = tiny
+    cond = _cond(conds, 1)
+    reservoir_cfg = dataclasses.replace(run.agent.reservoir, preroll_windows=2)
+    fns = make_train(dataclasses.replace(run.train_config(), agent=dataclasses.replace(run.agent, reservoir=reservoir_cfg)))
+    state = fns.init(jax.random.key(5), cond)
+    _, _, traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
+    obs0, _ = AirHockeyEnv(run.env).reset(jax.random.split(jax.random.key(9))[0], cond.task)  # as `episode` resets
+    spikes = enc.encode(obs0, cond.encoder, run.agent.encoder, 20, 1e-3)
+    neurons, s = res.init_state(reservoir_cfg), jnp.zeros(reservoir_cfg.n_neurons)
+    for _ in range(3):
+        neurons, counts = res.run_window(neurons, spikes, state.reservoir, reservoir_cfg)
+        s = ro.filter_counts(s, counts, run.agent.readout)
+    assert float(s.sum()) > 0
+    np.testing.assert_allclose(np.asarray(traj["filtered"][0]), np.asarray(s), rtol=1e-6)

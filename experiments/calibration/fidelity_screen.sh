@@ -1,0 +1,49 @@
+#!/bin/bash
+# Screen of the modelling choices the paper leaves open, under Eq. 1 as printed, on the tuning
+# seeds (never the reported seeds 0-9): each probe is one program of EXPERIMENT (default
+# `paper`: the 8 conditions) x SEEDS tuning seeds x the probe's learning-rate variants; the
+# probes run side by side. Run from the repository root:
+#   bash experiments/calibration/fidelity_screen.sh [OUT_DIR] [PROBE ...]
+# EPISODES (default 2000), SEEDS (default 4), STEP_TIMEOUT_S (default none), PARALLEL (default:
+# all probes at once) and ONE_RATE (1: each probe's first learning rate only) size it; the CPU
+# screen is `EXPERIMENT=fidelity_screen EPISODES=400 PARALLEL=1 ONE_RATE=1`. Each probe's
+# summary.json lands in OUT_DIR/<probe>/; `python experiments/calibration/fidelity_table.py
+# OUT_DIR` prints the table.
+set -u
+out=${1:-outputs/fidelity_screen}; shift || true
+mkdir -p "$out"
+export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
+cap=(); [ -n "${STEP_TIMEOUT_S:-}" ] && cap=(timeout "$STEP_TIMEOUT_S")
+sgd='[{name: lr2.5e-7, readout: {learning_rate: 2.5e-7}}, {name: lr5e-7, readout: {learning_rate: 5e-7}}]'
+sgd_hi='[{name: lr5e-7, readout: {learning_rate: 5e-7}}, {name: lr1e-6, readout: {learning_rate: 1e-6}}, {name: lr2e-6, readout: {learning_rate: 2e-6}}]'
+adam='[{name: lr3e-5, readout: {learning_rate: 3e-5}}, {name: lr1e-4, readout: {learning_rate: 1e-4}}]'
+nofric="env.table.puck_damping_Nspm=0.0"
+part="agent.reservoir.connectivity=partition"
+reach="env.arm.ik_max_radius_m=1.40"
+neuron="agent.reservoir.feedback_threshold_pA=200.0 agent.reservoir.feedback_norm_pA=160.0 agent.reservoir.feedback_gain=1.5"
+declare -A probe=(
+  [base]="|$sgd"
+  [frictionless]="$nofric|$sgd"
+  [partition]="$part|$sgd_hi"
+  [reach_1.40]="$reach|$sgd"
+  [neuron_exp]="$neuron|$sgd"
+  [adam]="agent.readout.optimizer=adam|$adam"
+  [combined]="$nofric $part $reach $neuron|$sgd_hi"
+  [combined_adam]="$nofric $part $reach $neuron agent.readout.optimizer=adam|$adam"
+)
+names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam combined combined_adam)
+run_probe() {
+  local name=$1 spec=${probe[$1]}
+  local variants=${spec#*|}
+  [ "${ONE_RATE:-0}" = 1 ] && variants="${variants%%\}\}, *}}}]"  # the list's first entry only
+  "${cap[@]}" python -m airhockey_jax.sweep +experiment=${EXPERIMENT:-paper} name="$name" seed=1000 \
+      n_seeds=${SEEDS:-4} n_episodes=${EPISODES:-2000} chunk_episodes=$(( ${EPISODES:-2000} / 4 )) \
+      hydra.run.dir="$out/$name" "readout_variants=$variants" ${spec%%|*} > "$out/$name.log" 2>&1
+  echo "$name: exit $? ($(date -u +%T))"
+}
+n=0
+for name in "${names[@]}"; do
+  run_probe "$name" &
+  n=$((n + 1)); [ -n "${PARALLEL:-}" ] && [ $((n % PARALLEL)) -eq 0 ] && wait
+done
+wait
