@@ -136,7 +136,8 @@ def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: in
     if new_episodes < old_episodes:
         raise ConfigError(f"{out_dir} holds a run of {old_episodes} episodes; n_episodes={new_episodes} would "
                           f"shorten it (a run can only be extended: n_episodes >= {old_episodes})")
-    complete = os.path.exists(os.path.join(out_dir, COMPLETE)) and new_episodes == old_episodes
+    complete = (new_episodes == old_episodes and os.path.exists(os.path.join(out_dir, COMPLETE))
+                and os.path.exists(os.path.join(out_dir, "summary.json")))
     if not complete and (n_episodes - done) % chunk_episodes:
         raise ConfigError(f"{out_dir} holds a checkpoint after {done} episodes: the remaining {n_episodes - done} "
                           f"are not a whole number of chunks of chunk_episodes={chunk_episodes}; resume with a "

@@ -135,12 +135,13 @@ def _fetch(tree):
 
 def estimated_bytes_per_device(run: RunConfig) -> int:
     """A lower bound of the device memory the training chunk holds live, per device: each lane's
-    input synapses (N x 60) and, per trial, its e-prop carry (3 arrays of N x 2) and one control
+    input synapses (N x 60) and, per trial, its e-prop carry (3 arrays of N x 2) twice (the
+    auto-reset loop computes the next update's state beside the current one) and one control
     window's input currents (T x N), in float32. XLA's temporaries come on top."""
     n = run.agent.reservoir.n_neurons
     k = run.agent.readout.trials_per_update
     window = int(round(run.env.control_dt_s * 1000.0 / run.agent.reservoir.dt_ms))
-    per_lane = 4 * (n * 6 * run.agent.encoder.n_per_variable + k * (6 * n + window * n))
+    per_lane = 4 * (n * 6 * run.agent.encoder.n_per_variable + k * (2 * 6 * n + window * n))
     n_devices = run.n_devices or jax.device_count()
     return per_lane * -(-len(run.conditions) * run.n_seeds // n_devices)
 
