@@ -14,6 +14,8 @@ from typing import Optional, Tuple
 
 # Robot frame = world frame shifted by +1.51 m in x (FACTS §1).
 ROBOT_BASE_WORLD_X_M = -1.51
+# The reference model's puck slide damping (FACTS §2): `env.table.puck_damping_Nspm=0.005`.
+REFERENCE_PUCK_DAMPING_NSPM = 0.005
 
 
 class ConfigError(ValueError):
@@ -37,7 +39,10 @@ class TableConfig:
     puck_height_m: float = 0.01  # centre of the contact geometry above the surface
     puck_mass_kg: float = 0.01
     puck_inertia_kgm2: Tuple[float, float, float] = (2.5e-6, 2.5e-6, 5e-6)
-    puck_damping_Nspm: float = 0.005  # slide joints x, y
+    # slide joints x, y: 0, the paper's "frictionless puck dynamics" (experiments/fidelity/:
+    # +17 points on [0.7, 0.9] m/s under Eq. 1 on tuning seeds, no condition worse beyond noise);
+    # REFERENCE_PUCK_DAMPING_NSPM is the reference model's (a 2 s time constant)
+    puck_damping_Nspm: float = 0.0
     puck_yaw_damping_Nmsprad: float = 2e-6
     rim_solref: Tuple[float, float] = (0.0075, 0.1)  # (time constant s, damping ratio)
     rim_solimp: Tuple[float, ...] = (0.99, 0.999, 0.001, 0.5, 2.0)

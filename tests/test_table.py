@@ -9,10 +9,23 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from airhockey_jax.config import ROBOT_BASE_WORLD_X_M
+from airhockey_jax.config import REFERENCE_PUCK_DAMPING_NSPM, ROBOT_BASE_WORLD_X_M, EnvConfig, TableConfig
+from airhockey_jax.env import AirHockeyEnv
 from airhockey_jax.table import make_model, put_mjx_model
 
 Q_HOME = [-1.1609919, 1.3135552, 1.3135552]
+
+
+@pytest.fixture(scope="module")
+def env_cfg():
+    """The reference figures were measured with the reference model's puck damping (the
+    project's default is the paper's frictionless puck)."""
+    return EnvConfig(table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM))
+
+
+@pytest.fixture(scope="module")
+def env(env_cfg):
+    return AirHockeyEnv(env_cfg)
 
 
 def _mujoco_run(model, qpos, qvel, n, dofs=slice(3, 6)):
@@ -88,6 +101,12 @@ def test_free_sliding_decays_with_reference_damping(env_cfg):
     speed = np.linalg.norm(traj[:, 3:5], axis=1)
     t = np.arange(1, 1001) * 1e-3
     np.testing.assert_allclose(speed, 0.6 * np.exp(-0.5 * t), rtol=2e-3)
+
+
+def test_default_puck_slides_frictionless():
+    """The paper's "frictionless puck dynamics" (the default): free flight keeps its speed."""
+    traj = _mujoco_run(make_model(EnvConfig()), *_puck_state(-0.5, 0.0, 0.6, 0.0), 1000)
+    np.testing.assert_allclose(np.linalg.norm(traj[:, 3:5], axis=1), 0.6, rtol=1e-9)
 
 
 @pytest.mark.parametrize("cone", ["elliptic", "pyramidal"])

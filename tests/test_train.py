@@ -16,7 +16,8 @@ import yaml
 from airhockey_jax import encoder as enc
 from airhockey_jax import readout as ro
 from airhockey_jax import reservoir as res
-from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig, ReservoirConfig, TableConfig
+from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, ConfigError, EnvConfig, ReadoutConfig,
+                                  ReservoirConfig, TableConfig)
 from airhockey_jax.experiment import (ConditionConfig, ReadoutOverrides, ReadoutVariant, RunConfig, build_run_config,
                                      conditions_pytree, readout_of, to_dict)
 from airhockey_jax.env import AirHockeyEnv
@@ -31,7 +32,9 @@ def tiny_run(**kw) -> RunConfig:
     base = dict(
         name="tiny", n_seeds=2, n_episodes=4, chunk_episodes=2, eval_episodes=1,
         conditions=(ConditionConfig(), LATERAL),
-        env=EnvConfig(time_limit_s=0.6),
+        # planar physics as XLA ops: the trainer's tests compile it in a third of MJX's time; the
+        # physics itself is checked against MJX and plain MuJoCo in test_planar and test_table
+        env=EnvConfig(time_limit_s=0.6, mjx_impl="planar", planar_kernel="xla"),
         agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=24), readout=ReadoutConfig(learning_rate=1e-3, init_std=0.1)),
     )
     base.update(kw)
@@ -112,7 +115,7 @@ def test_update_is_sgd_on_the_two_trials(baseline_rate, damping, warmup):
     cond = _cond(conditions_pytree(run), 1)
     s0 = fns.init(jax.random.key(5), cond)
     s0 = s0.replace(baseline=jnp.float32(-1.5))  # a baseline from earlier updates
-    s1, m = jax.jit(lambda s: fns.run(s, cond, 1))(s0)
+    s1, m = jax.jit(lambda s, c: fns.run(s, c, 1))(s0, cond)  # the rule's values are arguments: one program
     _, k_ep = jax.random.split(s0.key)
     keys = jax.random.split(k_ep, 2)  # the update's two trials share the same weights
     g, s_tot, rets = 0.0, 0.0, []
@@ -301,7 +304,8 @@ def test_report_of_a_subset_reproduces_the_runs_own_results(tmp_path):
 
 def test_nan_blow_up_is_reported_and_not_written(tmp_path):
     # a 1e-12 kg puck with the reference damping is explicitly unstable at 1 ms: it must blow up
-    run = tiny_run(env=EnvConfig(time_limit_s=0.6, table=TableConfig(puck_mass_kg=1e-12)), conditions=(LATERAL,))
+    run = tiny_run(env=EnvConfig(time_limit_s=0.6, table=TableConfig(puck_mass_kg=1e-12, puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM)),
+                   conditions=(LATERAL,))
     with pytest.raises(PhysicsError, match=r"condition 'lateral', seed \d+, episode \d+, control step \d+"):
         execute(run, str(tmp_path), log=lambda s: None)
     assert not (tmp_path / "episodes.csv").exists() and not (tmp_path / "summary.json").exists()
@@ -412,7 +416,10 @@ def test_cli_rejects_unknown_experiment_and_bad_values():
 def test_learning_improves_on_the_stationary_puck():
     """From a uniform policy (zero readout) to a clearly better one on the paper's first task."""
     run = RunConfig(
+        # the reference's puck damping: on the frictionless table the untrained agent already
+        # succeeds on most stationary episodes
         n_seeds=3, n_episodes=120, conditions=(ConditionConfig(),),
+        env=EnvConfig(mjx_impl="planar", planar_kernel="xla", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM)),
         agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=128), readout=ReadoutConfig(learning_rate=2e-6, init_std=0.0)),
     )
     fns = make_train(run.train_config())

@@ -16,22 +16,25 @@ export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 cap=(); [ -n "${STEP_TIMEOUT_S:-}" ] && cap=(timeout "$STEP_TIMEOUT_S")
 sgd='[{name: lr2.5e-7, readout: {learning_rate: 2.5e-7}}, {name: lr5e-7, readout: {learning_rate: 5e-7}}]'
 sgd_hi='[{name: lr5e-7, readout: {learning_rate: 5e-7}}, {name: lr1e-6, readout: {learning_rate: 1e-6}}, {name: lr2e-6, readout: {learning_rate: 2e-6}}]'
-adam='[{name: lr3e-5, readout: {learning_rate: 3e-5}}, {name: lr1e-4, readout: {learning_rate: 1e-4}}]'
+adam='[{name: lr1e-4, readout: {learning_rate: 1e-4}}, {name: lr3e-5, readout: {learning_rate: 3e-5}}]'
+ref="env.table.puck_damping_Nspm=0.005"  # the reference model's puck damping: every probe names its physics
 nofric="env.table.puck_damping_Nspm=0.0"
 part="agent.reservoir.connectivity=partition"
 reach="env.arm.ik_max_radius_m=1.40"
 neuron="agent.reservoir.feedback_threshold_pA=200.0 agent.reservoir.feedback_norm_pA=160.0 agent.reservoir.feedback_gain=1.5"
 declare -A probe=(
-  [base]="|$sgd"
+  [base]="$ref|$sgd"
   [frictionless]="$nofric|$sgd"
-  [partition]="$part|$sgd_hi"
-  [reach_1.40]="$reach|$sgd"
-  [neuron_exp]="$neuron|$sgd"
-  [adam]="agent.readout.optimizer=adam|$adam"
+  [partition]="$ref $part|$sgd_hi"
+  [reach_1.40]="$ref $reach|$sgd"
+  [neuron_exp]="$ref $neuron|$sgd"
+  [adam]="$ref agent.readout.optimizer=adam|$adam"
+  [predecessor]="$ref $part agent.readout.optimizer=adam|$adam"
+  [frictionless_adam]="$nofric agent.readout.optimizer=adam|$adam"
   [combined]="$nofric $part $reach $neuron|$sgd_hi"
   [combined_adam]="$nofric $part $reach $neuron agent.readout.optimizer=adam|$adam"
 )
-names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam combined combined_adam)
+names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam)
 run_probe() {
   local name=$1 spec=${probe[$1]}
   local variants=${spec#*|}

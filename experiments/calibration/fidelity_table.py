@@ -22,7 +22,8 @@ def main(out: str) -> None:
             by_variant.setdefault(variant, {})[cond] = (c["final_success_mean"], c["episodes_to_90pct"])
         for variant, conds in by_variant.items():
             rows.append((path.parent.name, variant, conds))
-    cols = list(PAPER)
+    present = {c for _, _, conds in rows for c in conds}
+    cols = [c for c in PAPER if c in present]
     print("| probe | variant | " + " | ".join(cols) + " | mean |")
     print("|---" * (len(cols) + 3) + "|")
     print("| paper | | " + " | ".join(PAPER[c] for c in cols) + " | |")
