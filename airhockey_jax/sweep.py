@@ -54,7 +54,7 @@ class Runner:
 
     Lanes are conditions x seeds flattened (lane c * n_seeds + s) and vmapped once; with several
     devices the lane axis is sharded over a 1-D mesh (`NamedSharding`) and the training chunk is
-    a `shard_map` over it, so each device runs its share of the lanes independently (issue 6).
+    a `shard_map` over it, so each device runs its share of the lanes independently.
     On one device the chunk is the plain vmapped program.
     """
 
