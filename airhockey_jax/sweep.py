@@ -12,6 +12,8 @@ chunk is written.
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
+import io
 import json
 import logging
 import os
@@ -24,6 +26,9 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 from jax.sharding import Mesh, NamedSharding
+
+with contextlib.redirect_stdout(io.StringIO()):  # MJX prints a line for each optional backend not installed (warp-lang)
+    import mujoco.mjx  # noqa: F401
 from jax.sharding import PartitionSpec as P
 
 from airhockey_jax import results, rundir
