@@ -377,7 +377,7 @@ _PYR = _FUSED + ["env.table.cone=pyramidal", "env.table.rim_friction=1.0"]
 _WARP = ["env.mjx_impl=warp"]
 _PLANAR = _FUSED + ["env.mjx_impl=planar"]
 LEVERS = (
-    ("fixed schedule, solver 2 iterations, reservoir loop rolled (session 1)", _L0, ""),
+    ("fixed schedule, solver 2 iterations, reservoir loop rolled (the first configuration)", _L0, ""),
     ("+ auto-reset", ["auto_reset=true"] + _L0[1:], ""),
     ("+ solver 1 iteration", _L3[:2] + ["agent.reservoir.scan_unroll=1", "env.table.mjx_ls_iterations=4"], ""),
     ("+ reservoir unrolled x20", _L3, ""),
@@ -386,8 +386,8 @@ LEVERS = (
     ("command buffers off (no substep unroll)", _L3, "--xla_gpu_enable_command_buffer="),
     ("+ MJX linesearch 1 iteration (no substep unroll)", _L7, ""),
     ("+ MJX linesearch 1 iteration and substeps unrolled x4", _L7 + ["env.substep_unroll=4"], ""),
-    ("+ MJX linesearch 1 iteration, static bodies not fused (session 5 defaults)", _L7 + ["env.table.fuse_static_bodies=false"], ""),
-    ("+ static bodies fused (session 6 default)", _L7 + ["env.table.fuse_static_bodies=true"], ""),
+    ("+ MJX linesearch 1 iteration, static bodies not fused (the defaults before fusing)", _L7 + ["env.table.fuse_static_bodies=false"], ""),
+    ("+ static bodies fused (the default since)", _L7 + ["env.table.fuse_static_bodies=true"], ""),
     ("+ pyramidal cone, rim friction 1", _L7 + _PYR, ""),
     ("+ pyramidal cone, rim friction 1, no warm start", _L7 + _PYR + ["env.table.warmstart=false"], ""),
     ("+ pyramidal cone, rim friction 1, substeps unrolled x4", _L7 + _PYR + ["env.substep_unroll=4"], ""),

@@ -9,7 +9,7 @@ import jax
 import pytest
 
 # Tests compile many small programs that are the same computation built anew; a persistent
-# compilation cache lets each be compiled once per test session.
+# compilation cache lets each be compiled once per pytest run.
 jax.config.update("jax_compilation_cache_dir", os.path.join(tempfile.gettempdir(), "airhockey_jax_test_xla_cache"))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
