@@ -39,10 +39,10 @@ class TableConfig:
     puck_height_m: float = 0.01  # centre of the contact geometry above the surface
     puck_mass_kg: float = 0.01
     puck_inertia_kgm2: Tuple[float, float, float] = (2.5e-6, 2.5e-6, 5e-6)
-    # slide joints x, y: 0, the paper's "frictionless puck dynamics" (experiments/fidelity/:
-    # +17 points on [0.7, 0.9] m/s under Eq. 1 on tuning seeds, no condition worse beyond noise);
-    # REFERENCE_PUCK_DAMPING_NSPM is the reference model's (a 2 s time constant)
-    puck_damping_Nspm: float = 0.0
+    # slide joints x, y: the reference model's (a 2 s time constant). 0.0 is the paper's
+    # "frictionless puck dynamics", an option: on tuning seeds it gains 17 points on [0.7, 0.9]
+    # m/s and costs the lateral launch 39 (experiments/fidelity/)
+    puck_damping_Nspm: float = REFERENCE_PUCK_DAMPING_NSPM
     puck_yaw_damping_Nmsprad: float = 2e-6
     rim_solref: Tuple[float, float] = (0.0075, 0.1)  # (time constant s, damping ratio)
     rim_solimp: Tuple[float, ...] = (0.99, 0.999, 0.001, 0.5, 2.0)

@@ -49,7 +49,7 @@ env:
     puck_height_m: 0.01
     puck_mass_kg: 0.01
     puck_inertia_kgm2: [2.5e-06, 2.5e-06, 5.0e-06]
-    puck_damping_Nspm: 0.0    # frictionless, as the paper states; the reference model's is 0.005
+    puck_damping_Nspm: 0.005  # the reference model's; 0.0 is the paper's frictionless puck (experiments/fidelity/)
     puck_yaw_damping_Nmsprad: 2.0e-06
     rim_solref: [0.0075, 0.1]
     rim_solimp: [0.99, 0.999, 0.001, 0.5, 2.0]

@@ -195,7 +195,7 @@ def test_warp_backend_runs_the_jax_backends_episodes(env, env_cfg):
     mujoco.mj_fullM(m, d, full)
     np.testing.assert_allclose(np.asarray(warp_env.arm_mass_matrix(warp_env._put_data(d))), full[:3, :3], rtol=1e-6)
 
-    xy, v = jnp.array([[1.0, 0.45], [1.0, 0.46]]), jnp.array([[0.0, -1.2], [0.0, -1.0]])
+    xy, v = jnp.array([[1.0, 0.45], [1.0, 0.40]]), jnp.array([[0.0, -1.2], [0.0, -1.0]])
 
     def episodes(e):
         run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=50)

@@ -90,7 +90,7 @@ def test_planar_env_runs_the_jax_backends_episodes(env, env_cfg):
     arm, one off the far side rim) follow the same trajectories, end at the same steps with
     the same outcomes."""
     planar_env = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="planar"))
-    xy = jnp.array([[1.0, 0.45], [1.0, 0.46], [1.2, 0.0], [0.9, -0.3]])
+    xy = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
     v = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
 
     def episodes(e):

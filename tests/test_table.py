@@ -19,7 +19,7 @@ Q_HOME = [-1.1609919, 1.3135552, 1.3135552]
 @pytest.fixture(scope="module")
 def env_cfg():
     """The reference figures were measured with the reference model's puck damping (the
-    project's default is the paper's frictionless puck)."""
+    default; named here so that they keep it)."""
     return EnvConfig(table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM))
 
 
@@ -103,9 +103,9 @@ def test_free_sliding_decays_with_reference_damping(env_cfg):
     np.testing.assert_allclose(speed, 0.6 * np.exp(-0.5 * t), rtol=2e-3)
 
 
-def test_default_puck_slides_frictionless():
-    """The paper's "frictionless puck dynamics" (the default): free flight keeps its speed."""
-    traj = _mujoco_run(make_model(EnvConfig()), *_puck_state(-0.5, 0.0, 0.6, 0.0), 1000)
+def test_frictionless_puck_option_keeps_its_speed():
+    """The paper's "frictionless puck dynamics" (`puck_damping_Nspm=0`): free flight keeps its speed."""
+    traj = _mujoco_run(make_model(EnvConfig(table=TableConfig(puck_damping_Nspm=0.0))), *_puck_state(-0.5, 0.0, 0.6, 0.0), 1000)
     np.testing.assert_allclose(np.linalg.norm(traj[:, 3:5], axis=1), 0.6, rtol=1e-9)
 
 

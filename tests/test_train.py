@@ -416,8 +416,8 @@ def test_cli_rejects_unknown_experiment_and_bad_values():
 def test_learning_improves_on_the_stationary_puck():
     """From a uniform policy (zero readout) to a clearly better one on the paper's first task."""
     run = RunConfig(
-        # the reference's puck damping: on the frictionless table the untrained agent already
-        # succeeds on most stationary episodes
+        # the reference's puck damping (the default), named: on the frictionless table the
+        # untrained agent already succeeds on most stationary episodes
         n_seeds=3, n_episodes=120, conditions=(ConditionConfig(),),
         env=EnvConfig(mjx_impl="planar", planar_kernel="xla", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM)),
         agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=128), readout=ReadoutConfig(learning_rate=2e-6, init_std=0.0)),
