@@ -48,7 +48,7 @@ def load_run(run_dir: str, compilation_cache: bool = False):
 
     config = os.path.join(run_dir, "config.yaml")
     if not os.path.exists(config):
-        raise ConfigError(f"{run_dir} holds no run (no config.yaml)")
+        raise ConfigError(f"{run_dir} has no config.yaml: not a sweep output directory")
     run = build_run_config(yaml.safe_load(open(config)))
     steps = rundir.checkpoint_steps(run_dir)
     if not steps or steps[0] != run.n_episodes:
@@ -117,8 +117,6 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
     `variant`: the run's readout variant to report; its conditions `<name>@<variant>` are
     reported under their plain names (so the paper's figures line up with them).
     `compilation_cache`: use the run's persistent compilation cache (a process-wide JAX setting)."""
-    if not os.path.exists(os.path.join(run_dir, "config.yaml")):
-        raise ConfigError(f"{run_dir} has no config.yaml: not a sweep output directory")
     if profile_episodes < 1:
         raise ConfigError(f"profile_episodes must be >= 1, got {profile_episodes}")
     run, runner, fresh, state, metrics = load_run(run_dir, compilation_cache)
