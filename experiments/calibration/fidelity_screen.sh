@@ -22,6 +22,9 @@ nofric="env.table.puck_damping_Nspm=0.0"
 part="agent.reservoir.connectivity=partition"
 reach="env.arm.ik_max_radius_m=1.40"
 neuron="agent.reservoir.feedback_threshold_pA=200.0 agent.reservoir.feedback_norm_pA=160.0 agent.reservoir.feedback_gain=1.5"
+elastic="env.table.rim_solref=[0.0075,0.01] env.table.mallet_solref=[0.02,0.03]"  # a tenth of the reference's damping ratios
+preroll="agent.reservoir.preroll_windows=5"
+width="agent.encoder.width_factor=0.75"  # the predecessor's tuning width, in cell spacings
 declare -A probe=(
   [base]="$ref|$sgd"
   [frictionless]="$nofric|$sgd"
@@ -33,8 +36,12 @@ declare -A probe=(
   [frictionless_adam]="$nofric agent.readout.optimizer=adam|$adam"
   [combined]="$nofric $part $reach $neuron|$sgd_hi"
   [combined_adam]="$nofric $part $reach $neuron agent.readout.optimizer=adam|$adam"
+  [elastic]="$ref $elastic|$sgd"
+  [paper_physics_adam]="$nofric $elastic agent.readout.optimizer=adam|$adam"
+  [preroll]="$ref $preroll|$sgd"
+  [width_0.75]="$ref $width|$sgd"
 )
-names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam)
+names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75)
 run_probe() {
   local name=$1 spec=${probe[$1]}
   local variants=${spec#*|}
