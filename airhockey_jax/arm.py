@@ -1,4 +1,4 @@
-"""Kinematics and joint controller of the 3-joint planar arm (FACTS §3), robot frame.
+"""Kinematics and joint controller of the 3-joint planar arm (docs/facts.md §3), robot frame.
 
 Redundancy resolution ("equal elbows"): the two distal joints bend by the same angle,
 q2 = q3 = b, and the first joint points the chain at the target. With q2 = q3 = b the reach is
@@ -60,7 +60,7 @@ def joint_torque(
     bias: jnp.ndarray,
     arm: ArmConfig,
 ) -> jnp.ndarray:
-    """Reference controller (FACTS §3): tau = Kp (q_d - q) + Kd (qd_d - qd_f) + M(q) qdd_d + bias.
+    """Reference controller (docs/facts.md §3): tau = Kp (q_d - q) + Kd (qd_d - qd_f) + M(q) qdd_d + bias.
 
     The commanded velocity is clipped to the joint velocity limits and the torque to the
     torque limits. Arrays (3,) and M (3, 3); `joint_torque_rows` is the same on per-joint values.

@@ -14,7 +14,7 @@ levers: the speed levers of `experiments/benchmarks/levers.md`, each an `agent` 
 kernels: the kernels (top-level instructions: fusions, library calls, copies) of one compiled
         physics substep per `levers` variant, on this backend: what a latency-bound substep costs.
 scaling: the sweep's sharded program on 1, 2, 4, ... visible devices at a fixed number of lanes
-        per device (issue 6): steps/s per device and the efficiency against one device.
+        per device: steps/s per device and the efficiency against one device.
 Prints a table last; `--json PATH` also writes the figures.
 """
 
@@ -329,7 +329,7 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
 
 
 def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrides=()):
-    """Issue 6: the sweep's own sharded program (`sweep.Runner`, lanes over a 1-D device mesh)
+    """The sweep's own sharded program (`sweep.Runner`, lanes over a 1-D device mesh)
     on 1, 2, 4, ... of the visible devices with the same lanes per device; rows with agent
     steps/s per device and the scaling efficiency against one device."""
     from airhockey_jax.sweep import Runner

@@ -3,7 +3,7 @@
 The dataclasses here are *static* configuration (hashable, frozen): they fix array shapes and the
 compiled program. Quantities that vary between lanes of one program (puck start distributions,
 encoder ranges) live in pytrees built from them (`env.TaskParams`, `encoder.EncoderParams`).
-Facts cited as "FACTS §n" refer to `shared/reference/FACTS.md`.
+Facts cited as "docs/facts.md §n" are the numbers taken from the paper and the reference environment.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import dataclasses
 import math
 from typing import Optional, Tuple
 
-# Robot frame = world frame shifted by +1.51 m in x (FACTS §1).
+# Robot frame = world frame shifted by +1.51 m in x (docs/facts.md §1).
 ROBOT_BASE_WORLD_X_M = -1.51
-# The reference model's puck slide damping (FACTS §2): `env.table.puck_damping_Nspm=0.005`.
+# The reference model's puck slide damping (docs/facts.md §2): `env.table.puck_damping_Nspm=0.005`.
 REFERENCE_PUCK_DAMPING_NSPM = 0.005
 
 
@@ -29,7 +29,7 @@ def _check(cond: bool, msg: str) -> None:
 
 @dataclasses.dataclass(frozen=True)
 class TableConfig:
-    """Table, rims and puck (FACTS §2). Lengths in world frame, metres."""
+    """Table, rims and puck (docs/facts.md §2). Lengths in world frame, metres."""
 
     half_length_m: float = 0.974  # inner rim faces at world x = +-0.974
     half_width_m: float = 0.519  # inner rim faces at world y = +-0.519
@@ -75,7 +75,7 @@ class TableConfig:
 
 @dataclasses.dataclass(frozen=True)
 class ArmConfig:
-    """The 3-joint planar arm and its joint controller (FACTS §3)."""
+    """The 3-joint planar arm and its joint controller (docs/facts.md §3)."""
 
     link_lengths_m: Tuple[float, float, float] = (0.55, 0.44, 0.44)
     link_masses_kg: Tuple[float, float, float] = (3.0, 2.0, 2.0)
@@ -200,7 +200,7 @@ class EnvConfig:
         _check(self.max_steps >= 1, "time_limit_s is shorter than one control step")
 
 
-# Playing area in the robot frame (FACTS §1).
+# Playing area in the robot frame (docs/facts.md §1).
 def table_bounds_robot(table: TableConfig) -> Tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of the playing area in the robot frame, metres."""
     cx = -ROBOT_BASE_WORLD_X_M
@@ -209,7 +209,7 @@ def table_bounds_robot(table: TableConfig) -> Tuple[float, float, float, float]:
 
 @dataclasses.dataclass(frozen=True)
 class EncoderConfig:
-    """Population encoder (paper Methods, Input layer; FACTS §5).
+    """Population encoder (paper Methods, Input layer; docs/facts.md §5).
 
     Each of the 6 observed variables drives n_per_variable Gaussian-tuned generators whose
     centres span the variable's range; the tuning width is width_factor times the centre
@@ -235,7 +235,7 @@ class EncoderConfig:
 
 @dataclasses.dataclass(frozen=True)
 class ReservoirConfig:
-    """DYNAP-SE-like AdEx reservoir (FACTS §5). Currents in pA, times in ms."""
+    """DYNAP-SE-like AdEx reservoir (docs/facts.md §5). Currents in pA, times in ms."""
 
     n_neurons: int = 1020
     fan_in: int = 8  # random input connections per neuron (see `connectivity`)
@@ -283,7 +283,7 @@ class ReservoirConfig:
 
 @dataclasses.dataclass(frozen=True)
 class ReadoutConfig:
-    """Readout and e-prop learning (paper Eq. 1; FACTS §5)."""
+    """Readout and e-prop learning (paper Eq. 1; docs/facts.md §5)."""
 
     n_actions: int = 2
     filter_frames: float = 2.0  # s <- exp(-1 / filter_frames) s + counts, per control step

@@ -11,7 +11,7 @@ batch of lanes and over conditions. One `step` is one 50 Hz control step: the ac
 commands are computed first, as one batch) and step MJX (or `planar.py`'s port of its step,
 `EnvConfig.mjx_impl`).
 
-Episode end (all documented in the README): success (paper Eq. 2, first case); the time limit
+Episode end (documented in docs/model.md): success (paper Eq. 2, first case); the time limit
 `EnvConfig.time_limit_s`; or the puck can no longer be reached: it left the table through a
 goal mouth, or it is beyond the arm's workspace (`ik_max_radius_m` plus the contact distance),
 moving away from the base and too slow to coast past the success line.

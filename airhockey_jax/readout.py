@@ -2,7 +2,7 @@
 
 Two linear units read the exponentially filtered spike counts s_i of the reservoir,
 y_k = sum_i w_ik s_i, and a softmax gives the policy pi_k. For a readout-only learner e-prop is
-a policy gradient with an eligibility trace (FACTS §5): per control step t
+a policy gradient with an eligibility trace (docs/facts.md §5): per control step t
 
     e_ik^t = (pi_k^t - 1[a^t = k]) s_i^t,      E^t = gamma E^{t-1} + e^t,      G += r^t E^t,
 

@@ -1,4 +1,4 @@
-"""Reproduction report of one experiment from a finished run (issue 4).
+"""Reproduction report of one experiment from a finished run.
 
     python -m airhockey_jax.report RUN_DIR --experiment task_generalization --out experiments/task_generalization
 

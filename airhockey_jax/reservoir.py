@@ -1,6 +1,6 @@
 """Reservoir of DYNAP-SE-like adaptive exponential integrate-and-fire neurons (paper Methods).
 
-Each silicon neuron is a current-mode circuit (FACTS §5; after Rockpool's DynapSim): a DPI
+Each silicon neuron is a current-mode circuit (docs/facts.md §5; after Rockpool's DynapSim): a DPI
 synapse current I_syn, a membrane current I_mem with exponential-like positive feedback, an
 adaptation (AHP) current and a refractory period. `neuron_step` integrates, by forward Euler at
 dt = 1 ms,

@@ -13,7 +13,7 @@ import numpy as np
 SMOOTH_EPISODES = 30  # paper: 30-episode moving average
 FINAL_EPISODES = 100  # final success rate over the last 100 episodes
 
-# The paper's figures (FACTS section 4), by the condition names of conf/experiment/paper.yaml:
+# The paper's figures (docs/facts.md §4), by the condition names of conf/experiment/paper.yaml:
 # (success level, episodes by which the paper reports it or None for an asymptote, wording).
 PAPER = {
     "stationary": (1.00, 200, "100 % within 200 trials"),
@@ -71,7 +71,7 @@ def paper_comparison(conditions: dict, success: np.ndarray, names) -> list:
     """One row per condition the paper reports: its figure next to ours.
 
     Ours: final success (mean over seeds of the last FINAL_EPISODES) and the first episode at
-    which the seed-mean 30-episode moving average reaches the paper's level. Targets (issue 4):
+    which the seed-mean 30-episode moving average reaches the paper's level. Reproduction targets:
     final within 5 points, episodes within a factor of 2.
     """
     rows = []

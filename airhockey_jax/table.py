@@ -1,6 +1,6 @@
 """Our own MJCF of the air-hockey table and the 3-joint planar arm, built from a `EnvConfig`.
 
-Dimensions, masses, damping, joint ranges and contact parameters follow FACTS §2-3. Departures
+Dimensions, masses, damping, joint ranges and contact parameters follow docs/facts.md §2-3. Departures
 from the reference model (Air Hockey Challenge, MIT) and why:
 
 * Collision shapes. MJX has no cylinder-box or cylinder-mesh collision, so the puck and mallet
@@ -19,7 +19,7 @@ from the reference model (Air Hockey Challenge, MIT) and why:
   clamps friction to mjMINMU = 1e-5 while MJX does not (friction 0 gives MJX no contact force).
   The rim pair keeps the reference's near no-slip friction (condim 3, friction 1e4), which sets
   the puck spinning and takes part of its tangential speed, as in the reference.
-* Solver: Newton with few iterations and `eulerdamp` off, for speed at 1 ms (FACTS §2). The
+* Solver: Newton with few iterations and `eulerdamp` off, for speed at 1 ms (docs/facts.md §2). The
   MJCF keeps a line-search cap of 4 for plain MuJoCo; the env gives MJX its own cap
   (`TableConfig.mjx_ls_iterations`, 1 by default), which leaves MJX's trajectories unchanged.
 * Visual geometry (table top, arm links) has no collision; link inertials are the reference's.

@@ -18,11 +18,11 @@ from airhockey_jax.config import EnvConfig
 from airhockey_jax.env import AirHockeyEnv
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def env_cfg():
     return EnvConfig()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def env(env_cfg):
     return AirHockeyEnv(env_cfg)

@@ -140,7 +140,7 @@ def test_joint_limits_hold_under_both_primitives(env, env_cfg, moving_runs):
     q, qd = _full_strokes_qd(env)
     assert np.all(np.abs(q) < lim)
     # the calibrated 0.7 s strokes exceed joint 2's reference velocity limit by about 21 %
-    # (README, "Primitives"); joints 1 and 3 stay within 5 %; the overshoot stays bounded
+    # (docs/model.md, "Primitives"); joints 1 and 3 stay within 5 %; the overshoot stays bounded
     ratio = np.abs(qd).max(0) / np.asarray(env_cfg.arm.joint_velocity_limit_radps)
     assert env_cfg.primitives.forward_duration_s == 0.7
     assert ratio[0] < 1.05 and ratio[2] < 1.05 and 1.1 < ratio[1] < 1.3, ratio

@@ -1,4 +1,4 @@
-"""Lanes sharded over several (forced host) devices give the results of one device (issue 6)."""
+"""Lanes sharded over several (forced host) devices give the results of one device."""
 
 import os
 import subprocess

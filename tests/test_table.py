@@ -1,4 +1,4 @@
-"""Physics of our own MJCF: plain MuJoCo vs MJX, and the reference figures of FACTS §2."""
+"""Physics of our own MJCF: plain MuJoCo vs MJX, and the reference figures of docs/facts.md §2."""
 
 import dataclasses
 
@@ -75,7 +75,7 @@ def _with_table(env_cfg, **changes):
 
 
 def _pyramidal(env_cfg):
-    """The pyramidal-cone table: rim friction 1 (no-slip at every angle of FACTS §2's shots)."""
+    """The pyramidal-cone table: rim friction 1 (no-slip at every angle of docs/facts.md §2's shots)."""
     return _with_table(env_cfg, cone="pyramidal", rim_friction=1.0)
 
 
@@ -111,7 +111,7 @@ def test_frictionless_puck_option_keeps_its_speed():
 
 @pytest.mark.parametrize("cone", ["elliptic", "pyramidal"])
 def test_rim_restitution_matches_reference(env_cfg, cone):
-    """FACTS §2: normal restitution about 0.73 at 1.2 m/s. With a tangential component the
+    """docs/facts.md §2: normal restitution about 0.73 at 1.2 m/s. With a tangential component the
     reference (C MuJoCo, single.xml) gives 0.465 -> 0.383 m/s and spins the puck. The pyramidal
     cone with rim friction 1 keeps both figures."""
     model = make_model(env_cfg if cone == "elliptic" else _pyramidal(env_cfg))

@@ -1,16 +1,16 @@
 #!/bin/bash
-# Issue 5's figures on this machine, in one command (run from the repository root):
-#   bash experiments/benchmarks/issue5.sh [OUT_DIR]        (default: outputs/issue5)
+# The GPU speed figures of experiments/benchmarks/README.md on this machine, in one command (repository root):
+#   bash experiments/benchmarks/gpu_figures.sh [OUT_DIR]        (default: outputs/gpu_figures)
 # 1. `bench agent` at 160, 1024, 8192 and 2 lanes (the targets' rows first, should a cap cut it
 #    short), the NumPy baseline on every core before them;
 # 2. the whole paper (`+experiment=paper`) twice on one fresh persistent compilation cache:
 #    cold (compiling) and warm (loading the programs); each run's summary.json holds its
 #    wall_s and startup_s (the seconds until the first training chunk).
-# Logs and JSON land in OUT_DIR. STEP_TIMEOUT_S (default: none) caps each step, for lent machines.
+# Logs and JSON land in OUT_DIR. STEP_TIMEOUT_S (default: none) caps each step.
 # LANES (default "160 1024 8192 2"), RUNS (default "cold warm") and EXPERIMENT (default paper)
-# shrink it: `LANES="8192 160" RUNS=cold` for a short lease, `LANES=2 EXPERIMENT=smoke` on a CPU.
+# shrink it: `LANES="8192 160" RUNS=cold` for a short run, `LANES=2 EXPERIMENT=smoke` on a CPU.
 set -u
-out=${1:-outputs/issue5}
+out=${1:-outputs/gpu_figures}
 exp=${EXPERIMENT:-paper}
 mkdir -p "$out"
 cap=()
