@@ -84,7 +84,7 @@ def bench_mujoco_rollout(lanes: int, n_steps: int, cfg: EnvConfig):
     import mujoco
     from mujoco import rollout
 
-    from airhockey_jax.table import make_model
+    from airhockey_jax.physics.table import make_model
 
     m = make_model(cfg)
     nsub = cfg.n_substeps
@@ -140,7 +140,7 @@ def bench_python_loop(lanes: int, n_steps: int, cfg: EnvConfig, time_cap_s: floa
     """Plain MuJoCo + NumPy controller, one lane after another; time-capped and extrapolated."""
     import mujoco
 
-    from airhockey_jax.table import make_model
+    from airhockey_jax.physics.table import make_model
 
     m = make_model(cfg)
     arm = cfg.arm
@@ -168,7 +168,7 @@ def _numpy_agent_worker(args):
 
     from airhockey_jax import reservoir as res
     from airhockey_jax.config import ReadoutConfig
-    from airhockey_jax.table import make_model
+    from airhockey_jax.physics.table import make_model
 
     cfg, rcfg, ocfg = EnvConfig(), ReservoirConfig(n_neurons=n_neurons), ReadoutConfig()
     arm = cfg.arm
@@ -444,8 +444,6 @@ def substep_kernels(cfg: EnvConfig, lanes: int) -> dict:
     `lanes` lanes: the instructions of the compiled entry computation that launch work."""
     import re
 
-    from mujoco import mjx
-
     env = AirHockeyEnv(cfg)
     _, state = env.reset_to(jnp.array([1.0, 0.45]), jnp.array([0.0, -1.2]))
     batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (lanes,) + x.shape), state)
@@ -458,11 +456,8 @@ def substep_kernels(cfg: EnvConfig, lanes: int) -> dict:
         return sum(1 for m in ops if m and m.group(1) not in _NOT_KERNELS)
 
     command = lambda s: (s.qd_filt, s.qd_filt, s.qd_filt)  # stand-ins: the commands are the loop's inputs
-    if env.cfg.mjx_impl == "planar":
-        physics = lambda s: env._planar_step(s.physics.qpos, s.physics.qvel, s.physics.qacc_warmstart, s.qd_filt)[0]
-    else:
-        physics = lambda s: mjx.step(env.mjx_model, env.mjx_data(s.physics, s.qd_filt)).qpos
-    return {"substep_kernels": count(lambda s: env._substep((s.physics, s.qd_filt), command(s))[0]),
+    physics = lambda s: env.physics.physics_step(s.physics, s.qd_filt).qpos
+    return {"substep_kernels": count(lambda s: env.physics.substep((s.physics, s.qd_filt), command(s))[0]),
             "mjx_step_kernels": count(physics)}
 
 

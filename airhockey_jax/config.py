@@ -52,7 +52,7 @@ class TableConfig:
     mallet_solref: Tuple[float, float] = (0.02, 0.3)
     mallet_solimp: Tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
     timestep_s: float = 0.001
-    solver_iterations: int = 1  # Newton; 1 skips MJX's solver while_loop (1.36x, experiments/benchmarks/levers.md)
+    solver_iterations: int = 1  # Newton; 1 skips MJX's solver while_loop (speed: experiments/benchmarks/levers.md)
     solver_ls_iterations: int = 4  # the model's linesearch cap, as plain MuJoCo runs it
     mjx_ls_iterations: int = 1  # MJX's linesearch cap: same MJX physics as 4 here (tests/test_table.py), fewer loops per substep
     cone: str = "elliptic"  # friction cone: "elliptic" (the reference's) or "pyramidal" (fewer MJX kernels; rim_friction <= 10)
@@ -154,11 +154,10 @@ class EnvConfig:
     n_substeps: int = 20  # 1 kHz physics per 50 Hz control step
     time_limit_s: float = 2.0
     substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
-    # physics step: "jax" (MJX's JAX pipeline), "warp" (MJX's MuJoCo Warp kernels, package
-    # warp-lang; 0.61x the JAX backend's speed on an H100 at 160 lanes), "planar" (planar.py:
-    # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes;
-    # 17.9x the JAX backend on an H200 at 160 lanes, the paper's learning within its seeds'
-    # spread) or "auto" (planar on a GPU, jax elsewhere; `resolve` fixes it for a run)
+    # physics backend, a name of `physics.BACKENDS` (docs/physics.md): "jax" (MJX's JAX
+    # pipeline), "warp" (MJX's MuJoCo Warp kernels, package warp-lang), "planar" (planar.py:
+    # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes)
+    # or "auto" (planar on a GPU, jax elsewhere; `resolve` fixes it for a run)
     mjx_impl: str = "auto"
     # planar physics as: "xla" (elementwise XLA ops), Pallas kernels over all lanes, one a
     # "substep" or one a "control_step" (the controller and all substeps; on a CPU kernels run in
@@ -188,8 +187,11 @@ class EnvConfig:
         self.primitives.validate()
         _check(self.n_substeps >= 1, "n_substeps must be >= 1")
         _check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
-        _check(self.mjx_impl in ("auto", "jax", "warp", "planar"),
-               f"mjx_impl must be 'auto', 'jax', 'warp' or 'planar', got {self.mjx_impl!r}")
+        from airhockey_jax.physics import BACKENDS  # the registry's names only: no physics code imported
+
+        names = [repr(n) for n in ("auto", *BACKENDS)]
+        _check(self.mjx_impl == "auto" or self.mjx_impl in BACKENDS,
+               f"mjx_impl must be {', '.join(names[:-1])} or {names[-1]}, got {self.mjx_impl!r}")
         _check(self.planar_kernel in ("auto", "xla", "substep", "control_step"),
                f"planar_kernel must be 'auto', 'xla', 'substep' or 'control_step', got {self.planar_kernel!r}")
         _check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")

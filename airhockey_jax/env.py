@@ -8,8 +8,8 @@
 batch of lanes and over conditions. One `step` is one 50 Hz control step: the action
 (0 = home, 1 = forward) re-plans the motion primitive if it changed, then 20 physics substeps at
 1 kHz each run the joint controller on the spline's IK command for that millisecond (all 20
-commands are computed first, as one batch) and step MJX (or `planar.py`'s port of its step,
-`EnvConfig.mjx_impl`).
+commands are computed first, as one batch) and step the physics backend (`physics/`,
+`EnvConfig.mjx_impl`), which the env never asks about.
 
 Episode end (documented in docs/model.md): success (paper Eq. 2, first case); the time limit
 `EnvConfig.time_limit_s`; or the puck can no longer be reached: it left the table through a
@@ -19,7 +19,6 @@ moving away from the base and too slow to coast past the success line.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import chex
@@ -27,15 +26,15 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
 from airhockey_jax import arm as arm_lib
-from airhockey_jax import planar, primitives
+from airhockey_jax import primitives
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig, table_bounds_robot
-from airhockey_jax.table import make_model, put_mjx_model
+from airhockey_jax.physics import make_backend
+from airhockey_jax.physics.backend import PhysicsState
+from airhockey_jax.physics.table import make_model
 
 N_OBS = 6  # (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame
-_CARRY_ROWS = planar.STEP_OUT + 3  # a substep's carry as kernel rows: `planar.pack_step_out`'s, then qd_filt
 
 
 @chex.dataclass
@@ -84,20 +83,6 @@ def make_task(
 
 
 @chex.dataclass
-class PhysicsState:
-    """What a physics substep carries to the next (the rest of `mjx.Data` is recomputed by every
-    `mjx.step`): positions, velocities, the solver's warm start, and the arm's block of M(q) and
-    bias forces from the last forward pass, which the joint controller reads. Simulation time is
-    not carried: nothing in the model depends on it (the primitives keep their own clock)."""
-
-    qpos: jnp.ndarray  # (6,) arm joints rad, puck x, y m (world frame), puck yaw rad
-    qvel: jnp.ndarray  # (6,) rad/s, m/s
-    qacc_warmstart: jnp.ndarray  # (6,)
-    arm_mass: jnp.ndarray  # (3, 3) kg m^2
-    arm_bias: jnp.ndarray  # (3,) N m (Coriolis and centrifugal; gravity is along the hinge axes)
-
-
-@chex.dataclass
 class EnvState:
     physics: PhysicsState
     plan: primitives.Plan
@@ -107,46 +92,31 @@ class EnvState:
 
 
 class AirHockeyEnv:
-    """Functional environment. Holds only the static, config-derived MJX model."""
+    """Functional environment. Holds only the static, config-derived model and its physics
+    backend (`physics.BACKENDS[cfg.mjx_impl]`)."""
 
     def __init__(self, cfg: EnvConfig):
         cfg.validate()
-        platform = jax.default_backend()
-        gpu = platform == "gpu"  # Pallas kernels compile for the GPU; elsewhere they run interpreted
-        self.cfg = cfg = cfg.resolve(platform)
+        self.cfg = cfg = cfg.resolve(jax.default_backend())
         self.mj_model = make_model(cfg)
-        # the MJX backend holding the initial data (planar steps on its own but resets from MJX's JAX data)
-        self.mjx_backend = "warp" if cfg.mjx_impl == "warp" else "jax"
-        self.mjx_model = put_mjx_model(self.mj_model, cfg.table.mjx_ls_iterations, self.mjx_backend)
-        self.planar_model = self._planar_step = self._control_kernel = None
-        if cfg.mjx_impl == "planar":
-            self.planar_model = pm = planar.PlanarModel.from_mj_model(self.mj_model, cfg.table.mjx_ls_iterations)
-            self._planar_step = (planar.kernel_step(pm, interpret=not gpu) if cfg.planar_kernel == "substep"
-                                 else functools.partial(planar.step, pm))
-            if cfg.planar_kernel == "control_step":
-                n_in, n_out = _CARRY_ROWS + 9 * cfg.n_substeps, _CARRY_ROWS
-                self._control_kernel = planar.lanes_kernel(self._control_step_rows, n_in, n_out, interpret=not gpu)
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
         q0 = self.home_q if cfg.arm.initial_joint_pos_rad is None else np.asarray(cfg.arm.initial_joint_pos_rad)
         d = mujoco.MjData(self.mj_model)  # initial kinematics and mass matrix from plain MuJoCo
         d.qpos[:3] = q0
         mujoco.mj_forward(self.mj_model, d)
-        self._data0 = self._put_data(d)
+        self.physics = make_backend(cfg, self.mj_model, d)
+        self._qpos0, self._qvel0 = jnp.asarray(d.qpos, jnp.float32), jnp.asarray(d.qvel, jnp.float32)
         self._targets, self._durations = primitives.targets(cfg.primitives)
-        if self.mjx_backend == "warp":  # Warp keeps MuJoCo's sparse M (lower triangle by rows): its indices
-            self._arm_m_rows = np.repeat(np.arange(self.mj_model.nv), self.mj_model.M_rownnz)
-            self._arm_m_cols = np.asarray(self.mj_model.M_colind)
 
     # ------------------------------------------------------------------ reset
     def reset_to(self, puck_xy, puck_vxy):
         """Episode start with the puck at `puck_xy` (robot frame, m) moving at `puck_vxy` (m/s)."""
         puck_xy = jnp.asarray(puck_xy, jnp.float32)
-        d = self._data0
-        qpos = d.qpos.at[3:5].set(puck_xy - jnp.array([-ROBOT_BASE_WORLD_X_M, 0.0]))
-        qvel = d.qvel.at[3:5].set(jnp.asarray(puck_vxy, jnp.float32))
+        qpos = self._qpos0.at[3:5].set(puck_xy - jnp.array([-ROBOT_BASE_WORLD_X_M, 0.0]))
+        qvel = self._qvel0.at[3:5].set(jnp.asarray(puck_vxy, jnp.float32))
         ee = arm_lib.forward_kinematics(qpos[:3], self.cfg.arm)
         state = EnvState(
-            physics=self.physics_state(d.replace(qpos=qpos, qvel=qvel)),
+            physics=self.physics.init(qpos, qvel),
             plan=primitives.hold(ee, self.cfg.primitives.home_duration_s),
             action=jnp.zeros((), jnp.int32),
             qd_filt=jnp.zeros(3, jnp.float32),
@@ -173,83 +143,6 @@ class AirHockeyEnv:
         ee = arm_lib.forward_kinematics(d.qpos[:3], self.cfg.arm)
         return jnp.concatenate([puck, d.qvel[3:5], ee])
 
-    def _put_data(self, d: mujoco.MjData) -> mjx.Data:
-        """`d` on the MJX backend. Warp's contact pool is shared by all lanes of a program:
-        `warp_max_lanes` lanes of one contact per pair (the pairs are sphere-capsule and
-        sphere-sphere, one contact each)."""
-        if self.mjx_backend == "jax":
-            return mjx.put_data(self.mj_model, d)
-        return mjx.put_data(self.mj_model, d, impl="warp", naconmax=self.mj_model.npair * self.cfg.warp_max_lanes)
-
-    def mjx_data(self, phys: PhysicsState, ctrl) -> mjx.Data:
-        """The `mjx.Data` that `mjx.step` takes: `phys` with joint torques `ctrl` (N m) on the
-        initial data's other fields, which every step recomputes."""
-        return self._data0.replace(qpos=phys.qpos, qvel=phys.qvel, qacc_warmstart=phys.qacc_warmstart, ctrl=ctrl)
-
-    def physics_state(self, data: mjx.Data) -> PhysicsState:
-        """The part of `data` that the next substep needs (`PhysicsState`)."""
-        return PhysicsState(qpos=data.qpos, qvel=data.qvel, qacc_warmstart=data.qacc_warmstart,
-                            arm_mass=self.arm_mass_matrix(data), arm_bias=data.qfrc_bias[:3])
-
-    def arm_mass_matrix(self, data: mjx.Data) -> jnp.ndarray:
-        """The arm's (3, 3) block of the joint-space inertia matrix M(q), kg m^2."""
-        if self.mjx_backend == "jax":
-            return mjx.full_m(self.mjx_model, data)[:3, :3]
-        low = jnp.zeros((self.mj_model.nv,) * 2).at[self._arm_m_rows, self._arm_m_cols].set(data._impl.M)
-        return (low + jnp.tril(low, -1).T)[:3, :3]
-
-    def _substep(self, carry, command):
-        """One 1 kHz physics step: the joint controller tracks `command` (q_d, qd_d, qdd_d)
-        with the arm's M(q) and bias forces of the last forward pass, then `mjx.step` (or its
-        port `planar.step`)."""
-        phys, qd_filt = carry
-        arm = self.cfg.arm
-        q_d, qd_d, qdd_d = command
-        tau = arm_lib.joint_torque(phys.qpos[:3], qd_filt, q_d, qd_d, qdd_d, phys.arm_mass, phys.arm_bias, arm)
-        if self._planar_step is not None:
-            qpos, qvel, qacc, arm_mass, arm_bias = self._planar_step(phys.qpos, phys.qvel, phys.qacc_warmstart, tau)
-            phys = PhysicsState(qpos=qpos, qvel=qvel, qacc_warmstart=qacc, arm_mass=arm_mass, arm_bias=arm_bias)
-        else:
-            phys = self.physics_state(mjx.step(self.mjx_model, self.mjx_data(phys, tau)))
-        k = arm.velocity_filter_new
-        qd_filt = k * phys.qvel[:3] + (1.0 - k) * qd_filt
-        return (phys, qd_filt), None
-
-    def _substep_rows(self, carry: list, command: list) -> list:
-        """`_substep` on per-lane rows, planar physics (the control-step kernel's loop body):
-        carry = the rows of `planar.pack_step_out` (qacc_warmstart in qacc's place), qd_filt (3);
-        command = q_d, qd_d, qdd_d (3 each)."""
-        arm = self.cfg.arm
-        qpos, qvel, warm, mass, bias = planar.unpack_step_out(carry)
-        qd_filt = carry[planar.STEP_OUT:_CARRY_ROWS]
-        tau = arm_lib.joint_torque_rows(qpos[:3], qd_filt, command[0:3], command[3:6], command[6:9], mass, bias, arm)
-        stepped = planar.step_fields(self.planar_model, qpos, qvel, warm, tau)
-        k = arm.velocity_filter_new
-        qd_filt = [k * v + (1.0 - k) * f for v, f in zip(stepped[1][:3], qd_filt)]
-        return planar.pack_step_out(*stepped) + qd_filt
-
-    def _control_step_rows(self, x_ref) -> list:
-        """The control-step kernel: all substeps of a block of lanes, rows `_CARRY_ROWS` of
-        carry then 9 of command per substep."""
-        carry = [x_ref[i, :] for i in range(_CARRY_ROWS)]
-        dtype, shape = carry[0].dtype, carry[0].shape
-
-        def body(k, carry):
-            command = [x_ref[_CARRY_ROWS + 9 * k + j, :] for j in range(9)]
-            return [jnp.broadcast_to(jnp.asarray(v, dtype), shape) for v in self._substep_rows(carry, command)]
-
-        return jax.lax.fori_loop(0, self.cfg.n_substeps, body, carry)
-
-    def _control_step_physics(self, physics: PhysicsState, qd_filt, command):
-        """All substeps of a control step as one kernel call (`env.planar_kernel=control_step`)."""
-        p = physics  # the rows of `planar.pack_step_out`, qd_filt, then each substep's command
-        x = jnp.concatenate([p.qpos, p.qvel, p.qacc_warmstart, p.arm_mass.reshape(9), p.arm_bias, qd_filt,
-                             jnp.stack(command, axis=1).reshape(-1)])
-        y = self._control_kernel(x)
-        qpos, qvel, qacc, arm_mass, arm_bias = planar.unpack_step_out(y)
-        physics = PhysicsState(qpos=qpos, qvel=qvel, qacc_warmstart=qacc, arm_mass=arm_mass, arm_bias=arm_bias)
-        return physics, y[planar.STEP_OUT:_CARRY_ROWS]
-
     def joint_commands(self, plan: primitives.Plan):
         """(q_d, qd_d, qdd_d), each (n_substeps, 3), and the plan after the control step: the
         spline and its IK depend on time only, so all substeps' commands are one batch, computed
@@ -269,12 +162,7 @@ class AirHockeyEnv:
         changed = action != state.action
         plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)
         command, plan = self.joint_commands(plan)
-        if self._control_kernel is not None:
-            physics, qd_filt = self._control_step_physics(state.physics, state.qd_filt, command)
-        else:
-            (physics, qd_filt), _ = jax.lax.scan(
-                self._substep, (state.physics, state.qd_filt), command, unroll=self.cfg.substep_unroll,
-            )
+        physics, qd_filt = self.physics.control_step(state.physics, state.qd_filt, command)
         state = EnvState(physics=physics, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
         obs = self.observation(state)
         reward, success, dist = self.reward(obs)

@@ -108,10 +108,10 @@ def test_mjx_linesearch_cap_leaves_the_episodes_unchanged(env, env_cfg, moving_r
     model's cap of 4: timed strokes that hit the moving puck, mallet contact included."""
     import dataclasses
 
-    assert env_cfg.table.mjx_ls_iterations == 1 and env.mjx_model.opt.ls_iterations == 1
+    assert env_cfg.table.mjx_ls_iterations == 1 and env.physics.mjx_model.opt.ls_iterations == 1
     cfg4 = dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, mjx_ls_iterations=4))
     env4 = AirHockeyEnv(cfg4)
-    assert env4.mjx_model.opt.ls_iterations == 4
+    assert env4.physics.mjx_model.opt.ls_iterations == 4
     task = make_task(env_cfg, x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
     timed4 = jax.device_get(_episodes(env4, task, _timed_forward(0.36), jax.random.split(jax.random.key(3), 6)))
     timed = moving_runs[0]
@@ -193,7 +193,7 @@ def test_warp_backend_runs_the_jax_backends_episodes(env, env_cfg):
     mujoco.mj_forward(m, d)
     full = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, full)
-    np.testing.assert_allclose(np.asarray(warp_env.arm_mass_matrix(warp_env._put_data(d))), full[:3, :3], rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(warp_env.physics.arm_mass_matrix(warp_env.physics.put_data(d))), full[:3, :3], rtol=1e-6)
 
     xy, v = jnp.array([[1.0, 0.45], [1.0, 0.40]]), jnp.array([[0.0, -1.2], [0.0, -1.0]])
 

@@ -11,7 +11,7 @@ from mujoco import mjx
 
 from airhockey_jax.config import REFERENCE_PUCK_DAMPING_NSPM, ROBOT_BASE_WORLD_X_M, EnvConfig, TableConfig
 from airhockey_jax.env import AirHockeyEnv
-from airhockey_jax.table import make_model, put_mjx_model
+from airhockey_jax.physics.table import make_model, put_mjx_model
 
 Q_HOME = [-1.1609919, 1.3135552, 1.3135552]
 

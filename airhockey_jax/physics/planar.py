@@ -9,7 +9,7 @@ quantity is a per-lane scalar and every matrix a Python list of scalars whose st
 traced, so under `vmap` a step is elementwise over lanes. `lanes_kernel` runs such a per-lane
 function as one Pallas kernel over all lanes (one launch a substep, or a control step in
 `env.py`), instead of MJX's generic pipeline of scatters, gathers, small matmuls and a
-Cholesky library call (about 150 kernels a substep on an H100). `tests/test_planar.py` checks
+Cholesky library call (about 150 kernels a substep on a GPU). `tests/test_planar.py` checks
 each stage against `mjx.step` in float64, whole episodes in float32, and the kernels.
 
 What it computes, in MJX's order (`mujoco/mjx/_src/{smooth,constraint,solver,forward}.py`):
@@ -43,6 +43,8 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+
+from airhockey_jax.physics.lanes import lanes_kernel
 
 ZERO = 0.0  # a structural zero: `_mul` and `_sum` drop it when tracing
 
@@ -764,68 +766,7 @@ def step(pm: PlanarModel, qpos, qvel, qacc_warmstart, ctrl):
     return vec(qpos_l), vec(qvel_l), vec(qacc), jnp.stack([vec(row) for row in arm_mass]), vec(bias)
 
 
-# ------------------------------------------------------------------------ Pallas kernels
-ROWS = 32  # kernel rows are padded to a multiple of this (Triton's block shapes are powers of two)
-BLOCK_LANES = 128  # lanes per kernel program
-
-
-def _pad_rows(n: int) -> int:
-    rows = ROWS
-    while rows < n:
-        rows *= 2
-    return rows
-
-
-def _lanes_call(body, n_in: int, n_out: int, interpret: bool, x):
-    """`body(x_ref) -> n_out rows` for all lanes of `x` (lanes, n_in) as one Pallas kernel:
-    lanes on the minor axis, `BLOCK_LANES` a program; `body` reads rows `x_ref[i, :]`."""
-    from jax.experimental import pallas as pl
-
-    n = x.shape[0]
-    padded = -(-n // BLOCK_LANES) * BLOCK_LANES
-    rin, rout = _pad_rows(n_in), _pad_rows(n_out)
-    xt = jnp.pad(jnp.pad(x, ((0, padded - n), (0, 0)), mode="edge"), ((0, 0), (0, rin - n_in))).T
-
-    def kernel(x_ref, o_ref):
-        shape = x_ref[0, :].shape
-        for i, v in enumerate(body(x_ref)):
-            o_ref[i, :] = jnp.broadcast_to(jnp.asarray(v, x.dtype), shape)
-        for i in range(n_out, rout):
-            o_ref[i, :] = jnp.zeros(shape, x.dtype)
-
-    spec = lambda rows: pl.BlockSpec((rows, BLOCK_LANES), lambda i: (0, i))
-    y = pl.pallas_call(kernel, out_shape=jax.ShapeDtypeStruct((rout, padded), x.dtype), grid=(padded // BLOCK_LANES,),
-                       in_specs=[spec(rin)], out_specs=spec(rout), interpret=interpret)(xt)
-    return y.T[:n, :n_out]
-
-
-def lanes_kernel(body, n_in: int, n_out: int, interpret: bool = False):
-    """A one-lane function (n_in,) -> (n_out,) whose `vmap` is one Pallas kernel over every lane
-    of the batch: `body(x_ref)` returns the n_out output rows of a block of lanes. Nested vmaps
-    are folded into one lane axis (`custom_vmap`), so the kernel is launched once whatever the
-    batch's structure. `interpret` runs it in Pallas's interpreter (CPU tests)."""
-    from jax.custom_batching import custom_vmap
-
-    @custom_vmap
-    def lanes(x):  # (n, n_in) -> (n, n_out)
-        return _lanes_call(body, n_in, n_out, interpret, x)
-
-    @lanes.def_vmap
-    def _lanes_vmap(axis_size, in_batched, x):  # (b, n, n_in): fold b into the lanes
-        b, n = x.shape[:2]
-        return lanes(x.reshape(b * n, n_in)).reshape(b, n, n_out), True
-
-    @custom_vmap
-    def one(x):
-        return lanes(x[None])[0]
-
-    @one.def_vmap
-    def _one_vmap(axis_size, in_batched, x):
-        return lanes(x), True
-
-    return one
-
-
+# ------------------------------------------------------------------- the step as kernel rows
 STEP_IN, STEP_OUT = 21, 30  # qpos, qvel, qacc_warmstart (6 each), ctrl (3) -> qpos, qvel, qacc, M (9), bias (3)
 
 

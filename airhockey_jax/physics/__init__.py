@@ -1,0 +1,31 @@
+"""The table's physics: our MJCF (`table.py`) and the implementations of its step behind one
+interface (`backend.Backend`), chosen by name from `BACKENDS` (`EnvConfig.mjx_impl`).
+
+    backend = make_backend(cfg, mj_model, data0)   # cfg.mjx_impl already resolved (no "auto")
+    state = backend.init(qpos, qvel)               # a PhysicsState at rest or moving
+    state, qd_filt = backend.control_step(state, qd_filt, command)   # 20 substeps at 1 kHz
+
+A backend is registered here by name and module path only, so reading the names (config
+validation) imports no physics code; adding a backend is one entry in `BACKENDS`.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+# name -> "module:class" of its `backend.Backend` implementation
+BACKENDS = {
+    "jax": "airhockey_jax.physics.mjx_backends:MjxBackend",      # MJX's JAX pipeline, every platform
+    "warp": "airhockey_jax.physics.mjx_backends:WarpBackend",    # MJX's MuJoCo Warp kernels (warp-lang)
+    "planar": "airhockey_jax.physics.planar_backend:PlanarBackend",  # planar.py: MJX's step for this model
+}
+
+
+def make_backend(cfg, mj_model, data0):
+    """The registered backend for `cfg.mjx_impl` (an `EnvConfig` whose "auto" choices are made,
+    `EnvConfig.resolve`) on the compiled model `mj_model`; `data0` is plain MuJoCo's data at the
+    arm's start posture after `mj_forward` (its M(q) and bias forces start every episode)."""
+    if cfg.mjx_impl not in BACKENDS:
+        raise ValueError(f"no physics backend {cfg.mjx_impl!r}: resolve 'auto' first; registered: {sorted(BACKENDS)}")
+    module, name = BACKENDS[cfg.mjx_impl].split(":")
+    return getattr(importlib.import_module(module), name)(cfg, mj_model, data0)

@@ -1,0 +1,74 @@
+"""A per-lane function run as one Pallas kernel over every lane of a batch.
+
+`lanes_kernel(body, n_in, n_out)` turns `body`, which maps the n_in input rows of a block of
+lanes to its n_out output rows (elementwise over lanes), into a one-lane function (n_in,) ->
+(n_out,) whose `vmap` is one kernel launch: lanes on the minor axis, `BLOCK_LANES` lanes a
+program, rows padded to a power of two of at least `ROWS` (Triton's block shapes). The
+physics step of `planar.py` and the env's control step run through it on a GPU; elsewhere
+Pallas's interpreter runs the same code (`interpret=True`).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+ROWS = 32  # kernel rows are padded to a multiple of this (Triton's block shapes are powers of two)
+BLOCK_LANES = 128  # lanes per kernel program
+
+
+def _pad_rows(n: int) -> int:
+    rows = ROWS
+    while rows < n:
+        rows *= 2
+    return rows
+
+
+def _lanes_call(body, n_in: int, n_out: int, interpret: bool, x):
+    """`body(x_ref) -> n_out rows` for all lanes of `x` (lanes, n_in) as one Pallas kernel:
+    lanes on the minor axis, `BLOCK_LANES` a program; `body` reads rows `x_ref[i, :]`."""
+    from jax.experimental import pallas as pl
+
+    n = x.shape[0]
+    padded = -(-n // BLOCK_LANES) * BLOCK_LANES
+    rin, rout = _pad_rows(n_in), _pad_rows(n_out)
+    xt = jnp.pad(jnp.pad(x, ((0, padded - n), (0, 0)), mode="edge"), ((0, 0), (0, rin - n_in))).T
+
+    def kernel(x_ref, o_ref):
+        shape = x_ref[0, :].shape
+        for i, v in enumerate(body(x_ref)):
+            o_ref[i, :] = jnp.broadcast_to(jnp.asarray(v, x.dtype), shape)
+        for i in range(n_out, rout):
+            o_ref[i, :] = jnp.zeros(shape, x.dtype)
+
+    spec = lambda rows: pl.BlockSpec((rows, BLOCK_LANES), lambda i: (0, i))
+    y = pl.pallas_call(kernel, out_shape=jax.ShapeDtypeStruct((rout, padded), x.dtype), grid=(padded // BLOCK_LANES,),
+                       in_specs=[spec(rin)], out_specs=spec(rout), interpret=interpret)(xt)
+    return y.T[:n, :n_out]
+
+
+def lanes_kernel(body, n_in: int, n_out: int, interpret: bool = False):
+    """A one-lane function (n_in,) -> (n_out,) whose `vmap` is one Pallas kernel over every lane
+    of the batch: `body(x_ref)` returns the n_out output rows of a block of lanes. Nested vmaps
+    are folded into one lane axis (`custom_vmap`), so the kernel is launched once whatever the
+    batch's structure. `interpret` runs it in Pallas's interpreter (CPU tests)."""
+    from jax.custom_batching import custom_vmap
+
+    @custom_vmap
+    def lanes(x):  # (n, n_in) -> (n, n_out)
+        return _lanes_call(body, n_in, n_out, interpret, x)
+
+    @lanes.def_vmap
+    def _lanes_vmap(axis_size, in_batched, x):  # (b, n, n_in): fold b into the lanes
+        b, n = x.shape[:2]
+        return lanes(x.reshape(b * n, n_in)).reshape(b, n, n_out), True
+
+    @custom_vmap
+    def one(x):
+        return lanes(x[None])[0]
+
+    @one.def_vmap
+    def _one_vmap(axis_size, in_batched, x):
+        return lanes(x), True
+
+    return one

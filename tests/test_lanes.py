@@ -1,0 +1,34 @@
+"""`physics.lanes.lanes_kernel`: a per-lane row function as one Pallas kernel over all lanes
+(in Pallas's interpreter on the CPU), against the same function written with jnp."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from airhockey_jax.physics.lanes import BLOCK_LANES, lanes_kernel
+
+
+def _body(x_ref):
+    """3 rows in, 2 out: a product with a sum, and a 5-pass loop carried in rows."""
+    a, b, c = (x_ref[i, :] for i in range(3))
+    acc = jax.lax.fori_loop(0, 5, lambda k, v: v * 0.5 + a, c)
+    return [a * b + c, acc]
+
+
+def _reference(x):
+    a, b, c = x[..., 0], x[..., 1], x[..., 2]
+    acc = c
+    for _ in range(5):
+        acc = acc * 0.5 + a
+    return jnp.stack([a * b + c, acc], axis=-1)
+
+
+def test_lanes_kernel_is_the_per_lane_function_under_flat_and_nested_vmap():
+    one = lanes_kernel(_body, n_in=3, n_out=2, interpret=True)
+    n = BLOCK_LANES + 3  # two programs, the second padded
+    x = jax.random.normal(jax.random.key(0), (n, 3), jnp.float32)
+    ref = _reference(x)
+    np.testing.assert_allclose(jax.jit(jax.vmap(one))(x), ref, rtol=1e-6, atol=1e-6)
+    nested = jax.jit(jax.vmap(jax.vmap(one)))(x[:130].reshape(10, 13, 3))
+    np.testing.assert_array_equal(nested.reshape(130, 2), jax.jit(jax.vmap(one))(x[:130]))
+    np.testing.assert_allclose(one(x[0]), ref[0], rtol=1e-6, atol=1e-6)
