@@ -67,6 +67,36 @@ def summarize(names, success: np.ndarray) -> dict:
     return out
 
 
+def policy_statistics(traj: dict, dt_s: float, contact_distance_m: float) -> dict:
+    """Fig. 2a/b as numbers, for the evaluation episodes of one condition (arrays (..., T) over
+    seeds and episodes; `valid` marks the steps of an episode):
+
+    - contact time: the first step whose mallet-puck distance is at most `contact_distance_m`
+      (Eq. 2's contact), in s from the episode start; its mean and standard deviation over the
+      episodes with a contact (Fig. 2a's spread);
+    - miss rate: the share of episodes without a contact;
+    - policy entropy: H(p) = -p log2 p - (1 - p) log2 (1 - p) of P(forward), in bits, averaged
+      over all valid steps (Fig. 2b's sharpening; 1 bit is a coin flip, 0 a fixed action);
+    - action switches: the steps whose action differs from the step before, per episode.
+    """
+    d, p, v, a = (np.asarray(traj[k]) for k in ("distance_m", "p_forward", "valid", "action"))
+    T = d.shape[-1]
+    d, p, v, a = (x.reshape(-1, T) for x in (d, p, v.astype(bool), a))
+    touch = v & (d <= contact_distance_m)
+    hit = touch.any(-1)
+    t_contact = np.argmax(touch, -1)[hit] * dt_s
+    q = np.clip(p[v].astype(np.float64), 1e-12, 1 - 1e-12)
+    entropy = -(q * np.log2(q) + (1 - q) * np.log2(1 - q))
+    switches = (v[:, 1:] & (a[:, 1:] != a[:, :-1])).sum(-1)
+    return {
+        "contact_time_mean_s": float(t_contact.mean()) if hit.any() else None,
+        "contact_time_std_s": float(t_contact.std()) if hit.any() else None,
+        "miss_rate": float(1.0 - hit.mean()),
+        "policy_entropy_bits": float(entropy.mean()),
+        "action_switches_per_episode": float(switches.mean()),
+    }
+
+
 def paper_comparison(conditions: dict, success: np.ndarray, names) -> list:
     """One row per condition the paper reports: its figure next to ours.
 
@@ -208,6 +238,12 @@ def write_all(run, out_dir, metrics, before, after, wall_s, write=True, gzip_epi
                    "length_after": float(np.mean(after_summ["length"][c]))}
             for c, name in enumerate(names)
         },
+    }
+    contact_m = run.env.reward.contact_distance_m
+    summary["policy"] = {  # Fig. 2a/b as numbers
+        name: {when: policy_statistics({k: traj[k][c] for k in traj}, run.env.control_dt_s, contact_m)
+               for when, traj in (("before", before_traj), ("after", after_traj))}
+        for c, name in enumerate(names)
     }
     summary["paper_comparison"] = paper_comparison(summary["conditions"], metrics["success"], names)
     summary.update(extra or {})

@@ -22,3 +22,21 @@ def test_paper_comparison_hand_computed():
     assert "episodes_within_factor_2" not in wide  # the paper gives an asymptote only
     table = results.paper_table(rows)
     assert "| speed_0.7-0.9 |" in table and "not reached (best 50 %)" in table
+
+
+def test_policy_statistics_hand_computed():
+    """Fig. 2a/b's numbers on two hand-made episodes of 4 steps (0.02 s each): the first touches
+    the puck at step 2 and switches home -> forward once; the second never touches it, ends
+    after step 2 (its last step does not count) and switches twice."""
+    traj = {
+        "distance_m": np.array([[[0.30, 0.10, 0.05, 0.01], [0.30, 0.20, 0.09, 0.01]]]),
+        "valid": np.array([[[1, 1, 1, 1], [1, 1, 1, 0]]], bool),
+        "action": np.array([[[0, 0, 1, 1], [0, 1, 0, 1]]]),
+        "p_forward": np.array([[[0.5, 0.5, 1.0, 1.0], [0.5, 0.5, 0.5, 0.0]]]),
+    }
+    st = results.policy_statistics(traj, dt_s=0.02, contact_distance_m=0.08)
+    assert st["contact_time_mean_s"] == 0.04 and st["contact_time_std_s"] == 0.0
+    assert st["miss_rate"] == 0.5
+    # 5 valid steps at p = 0.5 (1 bit each) and 2 at p = 1 (0 bits) of 7
+    assert abs(st["policy_entropy_bits"] - 5 / 7) < 1e-9
+    assert st["action_switches_per_episode"] == 1.5
