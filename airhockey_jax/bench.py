@@ -166,7 +166,7 @@ def _numpy_agent_worker(args):
     n_neurons, time_cap_s, seed = args
     import mujoco
 
-    from airhockey_jax import reservoir as res
+    from airhockey_jax.agent import reservoir as res
     from airhockey_jax.config import ReadoutConfig
     from airhockey_jax.physics.table import make_model
 

@@ -16,6 +16,7 @@ from typing import Optional, Tuple
 ROBOT_BASE_WORLD_X_M = -1.51
 # The reference model's puck slide damping (docs/facts.md §2): `env.table.puck_damping_Nspm=0.005`.
 REFERENCE_PUCK_DAMPING_NSPM = 0.005
+N_OBS = 6  # the observed variables (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame (docs/facts.md §4)
 
 
 class ConfigError(ValueError):

@@ -34,7 +34,6 @@ from airhockey_jax.physics import make_backend
 from airhockey_jax.physics.backend import PhysicsState
 from airhockey_jax.physics.table import make_model
 
-N_OBS = 6  # (x_p, y_p, v_x, v_y, x_ee, y_ee), robot frame
 
 
 @chex.dataclass

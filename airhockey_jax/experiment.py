@@ -16,8 +16,8 @@ from typing import Any, Dict, Optional, Tuple
 import jax
 import jax.numpy as jnp
 
-from airhockey_jax import encoder as enc
-from airhockey_jax import readout as ro
+from airhockey_jax.agent import encoder as enc
+from airhockey_jax.agent import readout as ro
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig
 from airhockey_jax.env import make_task
 from airhockey_jax.train import Condition, TrainConfig

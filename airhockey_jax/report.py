@@ -30,7 +30,6 @@ from airhockey_jax import results, rundir
 from airhockey_jax.config import ConfigError
 from airhockey_jax.experiment import build_run_config, compose, readout_of, to_dict
 
-GREEDY_GAIN = 1e4  # readout logits x this: the softmax becomes the argmax of the readout
 
 
 def experiment_conditions(name: str) -> list:
@@ -71,17 +70,17 @@ def speed_profile(runner, st, cond, n_episodes: int, key):
 
     fns, env = runner.fns, AirHockeyEnv(runner.run.env)
 
-    def one(weights, reservoir, condition, gain):
+    def one(weights, reservoir, condition, greedy):
         keys = jax.random.split(key, n_episodes)
-        summ, _, _ = jax.vmap(fns.episode, (None, None, None, 0))(gain * weights, reservoir, condition, keys)
+        summ, _, _ = jax.vmap(fns.episode, (None, None, None, 0, None))(weights, reservoir, condition, keys, greedy)
         # the launch speed, drawn as the episode's reset draws it (train.trial_start splits the key)
         _, v = jax.vmap(lambda k: env.sample_puck(jax.random.split(k)[0], condition.task))(keys)
         return summ["success"], jnp.hypot(v[:, 0], v[:, 1])
 
     f = jax.jit(jax.vmap(one, (0, 0, 0, None)))
     out = {}
-    for mode, gain in (("sampled", 1.0), ("greedy", GREEDY_GAIN)):
-        success, speed = jax.device_get(f(st.weights, st.reservoir, cond, jnp.float32(gain)))
+    for mode, greedy in (("sampled", False), ("greedy", True)):
+        success, speed = jax.device_get(f(st.weights, st.reservoir, cond, jnp.asarray(greedy)))
         out[mode] = (np.asarray(success), np.asarray(speed))
     return out
 

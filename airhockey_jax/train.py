@@ -30,11 +30,12 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from airhockey_jax import encoder as enc
-from airhockey_jax import readout as ro
-from airhockey_jax import reservoir as res
+from airhockey_jax.agent import encoder as enc
+from airhockey_jax.agent import readout as ro
+from airhockey_jax.agent import reservoir as res
+from airhockey_jax.agent.agent import Agent, AgentState
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig
-from airhockey_jax.env import N_OBS, AirHockeyEnv, TaskParams
+from airhockey_jax.env import AirHockeyEnv, EnvState, TaskParams
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,87 +78,108 @@ class TrainState:
     baseline: jnp.ndarray  # () running mean of the episode return (stays 0 unless the rule's baseline_rate > 0)
 
 
+@chex.dataclass
+class Tally:
+    """A trial's summary so far (and, stacked, the per-episode metrics of a run)."""
+
+    success: jnp.ndarray  # bool
+    ret: jnp.ndarray  # the return, sum of Eq. 2's rewards
+    length: jnp.ndarray  # int32 control steps
+    nan_step: jnp.ndarray  # int32, the first control step with non-finite physics, or -1
+
+
+@chex.dataclass
+class Trial:
+    """The carry of one trial from control step to control step."""
+
+    env: EnvState
+    obs: jnp.ndarray  # (6,)
+    agent: AgentState
+    trace: jnp.ndarray  # (N, 2) eligibility trace, sum_t' gamma^(t - t') e^t'
+    grad: jnp.ndarray  # (N, 2) Eq. 1's G so far, sum_t r^t trace^t
+    e_sum: jnp.ndarray  # (N, 2) sum_t e^t (the reward baseline's term)
+    s_sum: jnp.ndarray  # (N,) sum_t s^t (the mean-direction damping's direction)
+    ended: jnp.ndarray  # bool
+    tally: Tally
+
+
+@chex.dataclass
+class Pair:
+    """The auto-reset schedule's carry for the trials of one update, side by side."""
+
+    trials: Trial  # stacked over trials_per_update
+    k_steps: jnp.ndarray  # (trials,) step keys
+    key: jnp.ndarray  # the state's key after drawing this pair's trial keys
+    t: jnp.ndarray  # (trials,) int32 control steps done
+
+
 class TrainFns(NamedTuple):
     init: Callable  # (key, condition) -> TrainState
     run: Callable  # (state, condition, n_updates) -> (state, metrics)   [n_updates static]
     train: Callable  # (key, condition) -> (state, metrics)   all cfg.n_updates
-    episode: Callable  # (weights, reservoir, condition, key) -> (summary, (G, sum_t e^t, sum_t s^t), trajectory)
+    episode: Callable  # (weights, reservoir, condition, key, greedy=False) -> (summary, (G, sum_t e^t, sum_t s^t), trajectory)
 
 
 def make_train(cfg: TrainConfig) -> TrainFns:
     cfg.validate()
     env = AirHockeyEnv(cfg.env)
-    ecfg, rcfg, ocfg = cfg.agent.encoder, cfg.agent.reservoir, cfg.agent.readout
-    n_inputs = N_OBS * ecfg.n_per_variable
-    n_window = int(round(cfg.env.control_dt_s * 1000.0 / rcfg.dt_ms))
+    agent = Agent(cfg.agent, cfg.env.control_dt_s)
+    rcfg, ocfg = cfg.agent.reservoir, cfg.agent.readout
     optimizer = ro.make_optimizer(ocfg)
     n_steps = cfg.env.max_steps
 
     def init(key, condition: Condition) -> TrainState:
         del condition
         k_res, k_w, k_run = jax.random.split(key, 3)
-        weights = ro.init_weights(k_w, rcfg.n_neurons, ocfg)
-        return TrainState(weights=weights, opt_state=optimizer.init(weights),
-                          reservoir=res.init_params(k_res, rcfg, n_inputs), key=k_run,
+        weights = agent.init_weights(k_w)
+        return TrainState(weights=weights, opt_state=optimizer.init(weights), reservoir=agent.init_reservoir(k_res), key=k_run,
                           updates_done=jnp.zeros((), jnp.int32), baseline=jnp.zeros((), jnp.float32))
 
-    def preroll(obs, reservoir: res.ReservoirParams, condition: Condition, k_steps):
-        """Reservoir state and filtered counts after `preroll_windows` windows on `obs` (window i
-        draws its noise from step key n_steps + i, a key no control step uses)."""
-        neurons, s = res.init_state(rcfg), jnp.zeros(rcfg.n_neurons)
-        spikes = enc.encode(obs, condition.encoder, ecfg, n_window, rcfg.dt_ms * 1e-3)
-        for i in range(rcfg.preroll_windows):
-            neurons, counts = res.run_window(neurons, spikes, reservoir, rcfg, jax.random.fold_in(k_steps, n_steps + i))
-            s = ro.filter_counts(s, counts, ocfg)
-        return neurons, s
-
     def trial_start(key, condition: Condition, weights, reservoir: res.ReservoirParams):
-        """Reset of one trial: its carry and its step key (as `episode` splits the trial key)."""
+        """Reset of one trial: its carry and its step key (as `episode` splits the trial key).
+        Pre-roll window i draws its noise from step key n_steps + i, a key no control step uses."""
         k_reset, k_steps = jax.random.split(key)
         obs, env_state = env.reset(k_reset, condition.task)
         zeros_w = jnp.zeros_like(weights)
-        tally = dict(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
-                     nan_step=jnp.full((), -1, jnp.int32))  # the trial's summary so far
-        neurons, s = preroll(obs, reservoir, condition, k_steps)
-        carry = dict(env=env_state, obs=obs, neurons=neurons, s=s,
-                     trace=zeros_w, grad=zeros_w, e_sum=zeros_w, s_sum=jnp.zeros(rcfg.n_neurons),
-                     ended=jnp.zeros((), bool), tally=tally)
+        tally = Tally(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
+                      nan_step=jnp.full((), -1, jnp.int32))
+        window_keys = [jax.random.fold_in(k_steps, n_steps + i) for i in range(rcfg.preroll_windows)]
+        carry = Trial(env=env_state, obs=obs, agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
+                      trace=zeros_w, grad=zeros_w, e_sum=zeros_w, s_sum=jnp.zeros(rcfg.n_neurons),
+                      ended=jnp.zeros((), bool), tally=tally)
         return carry, k_steps
 
-    def step(c, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition):
+    def step(c: Trial, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition, greedy=False):
         """Control step t of a trial: (carry, per-step outputs); frozen once the trial ended."""
-        k_act, k_noise = jax.random.split(jax.random.fold_in(k_steps, t))
-        spikes = enc.encode(c["obs"], condition.encoder, ecfg, n_window, rcfg.dt_ms * 1e-3)
-        neurons, counts = res.run_window(c["neurons"], spikes, reservoir, rcfg, k_noise)
-        s = ro.filter_counts(c["s"], counts, ocfg)
-        pi = ro.policy(weights, s)
-        action = jax.random.categorical(k_act, jnp.log(pi + 1e-30))
-        obs2, env2, reward, done, info = env.step(c["env"], action, condition.task)
-        live = ~c["ended"]
+        agent_state, pi, action = agent.act(c.agent, c.obs, weights, reservoir, condition.encoder,
+                                            jax.random.fold_in(k_steps, t), greedy)
+        s = agent_state.filtered
+        obs2, env2, reward, done, info = env.step(c.env, action, condition.task)
+        live = ~c.ended
         e = jnp.where(live, ro.eligibility(pi, action, s), 0.0)
-        trace = jnp.where(live, ocfg.gamma * c["trace"] + e, c["trace"])
+        trace = jnp.where(live, ocfg.gamma * c.trace + e, c.trace)
         reward = jnp.where(live, reward, 0.0)
         keep = lambda new, old: jnp.where(live, new, old)
-        tl = c["tally"]
-        first_bad = live & ~info["finite"] & (tl["nan_step"] < 0)
-        tally = dict(success=tl["success"] | (info["success"] & live), ret=tl["ret"] + reward,
-                     length=tl["length"] + live.astype(jnp.int32),
-                     nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl["nan_step"]))
-        new = dict(env=jax.tree.map(keep, env2, c["env"]), obs=keep(obs2, c["obs"]),
-                   neurons=neurons, s=s, trace=trace, grad=c["grad"] + reward * trace, e_sum=c["e_sum"] + e,
-                   s_sum=c["s_sum"] + jnp.where(live, s, 0.0),
-                   ended=c["ended"] | done, tally=tally)
+        tl = c.tally
+        first_bad = live & ~info["finite"] & (tl.nan_step < 0)
+        tally = Tally(success=tl.success | (info["success"] & live), ret=tl.ret + reward,
+                      length=tl.length + live.astype(jnp.int32),
+                      nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl.nan_step))
+        new = Trial(env=jax.tree.map(keep, env2, c.env), obs=keep(obs2, c.obs), agent=agent_state,
+                    trace=trace, grad=c.grad + reward * trace, e_sum=c.e_sum + e,
+                    s_sum=c.s_sum + jnp.where(live, s, 0.0), ended=c.ended | done, tally=tally)
         out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
                    action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
                    obs=obs2)
         return new, out
 
-    def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key):
-        """One trial with fixed weights: (summary, (e-prop gradient G, sum_t e^t, sum_t s^t), trajectory)."""
+    def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key, greedy: bool = False):
+        """One trial with fixed weights: (summary, (e-prop gradient G, sum_t e^t, sum_t s^t), trajectory);
+        `greedy` (a bool, may be traced) takes the most probable action at every step instead of sampling."""
         carry0, k_steps = trial_start(key, condition, weights, reservoir)
-        body = lambda c, t: step(c, t, k_steps, weights, reservoir, condition)
+        body = lambda c, t: step(c, t, k_steps, weights, reservoir, condition, greedy)
         last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
-        return last["tally"], (last["grad"], last["e_sum"], last["s_sum"]), traj
+        return last.tally, (last.grad, last.e_sum, last.s_sum), traj
 
     def trial_keys(state: TrainState):
         key, k_ep = jax.random.split(state.key)
@@ -179,7 +201,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
     def update(state: TrainState, condition: Condition):
         key, keys = trial_keys(state)
         summary, grads, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
-        return apply_grads(state, grads, summary["ret"], key, condition.rule), summary
+        return apply_grads(state, grads, summary.ret, key, condition.rule), summary
 
     def run_fixed(state: TrainState, condition: Condition, n_updates: int):
         return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
@@ -191,21 +213,21 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         def new_pair(st):
             key, keys = trial_keys(st)
             trials, k_steps = start(keys, condition, st.weights, st.reservoir)
-            return dict(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
+            return Pair(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
 
         zeros = lambda dt: jnp.zeros((n_updates, k), dt)
-        metrics0 = dict(success=zeros(bool), ret=zeros(jnp.float32), length=zeros(jnp.int32), nan_step=zeros(jnp.int32))
+        metrics0 = Tally(success=zeros(bool), ret=zeros(jnp.float32), length=zeros(jnp.int32), nan_step=zeros(jnp.int32))
 
         def body(carry):
             st, pair, metrics, i = carry
             trials, _ = jax.vmap(step, (0, 0, 0, None, None, None))(
-                pair["trials"], pair["t"], pair["k_steps"], st.weights, st.reservoir, condition)
-            pair = dict(pair, trials=trials, t=pair["t"] + 1)
-            both = trials["ended"].all()
+                pair.trials, pair.t, pair.k_steps, st.weights, st.reservoir, condition)
+            pair = pair.replace(trials=trials, t=pair.t + 1)
+            both = trials.ended.all()
             # the update and the next pair are computed every step and kept only where both ended
-            grads = (trials["grad"], trials["e_sum"], trials["s_sum"])
-            st2 = apply_grads(st, grads, trials["tally"]["ret"], pair["key"], condition.rule)
-            metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, trials["tally"])
+            grads = (trials.grad, trials.e_sum, trials.s_sum)
+            st2 = apply_grads(st, grads, trials.tally.ret, pair.key, condition.rule)
+            metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, trials.tally)
             sel = lambda a, b: jax.tree.map(lambda x, y: jnp.where(both, x, y), a, b)
             st = sel(st2, st)
             return st, sel(new_pair(st2), pair), sel(metrics2, metrics), i + both.astype(jnp.int32)
@@ -215,10 +237,9 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         return state, metrics
 
     def run(state: TrainState, condition: Condition, n_updates: int):
-        """n_updates updates; metrics arrays are (n_updates, trials_per_update)."""
-        if cfg.auto_reset:
-            return run_auto_reset(state, condition, n_updates)
-        return run_fixed(state, condition, n_updates)
+        """n_updates updates; metrics arrays are (n_updates, trials_per_update), by `Tally` field."""
+        state, metrics = (run_auto_reset if cfg.auto_reset else run_fixed)(state, condition, n_updates)
+        return state, dict(metrics.items())
 
     def train(key, condition: Condition):
         return run(init(key, condition), condition, cfg.n_updates)

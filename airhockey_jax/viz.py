@@ -52,27 +52,23 @@ def reservoir_activity(path: str, lead_s: float, seed: int = 0):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from airhockey_jax import encoder as enc
-    from airhockey_jax import reservoir as res
+    from airhockey_jax.agent import encoder as enc
+    from airhockey_jax.agent.agent import Agent
     from airhockey_jax.config import AgentConfig
 
-    cfg, agent = EnvConfig(), AgentConfig()
+    cfg, agent_cfg = EnvConfig(), AgentConfig()
     env = AirHockeyEnv(cfg)
-    rcfg = agent.reservoir
-    params = res.init_params(jax.random.key(seed), rcfg, 60)
-    eparams = enc.make_params(agent.encoder, cfg.table, 1.5)
-    n_window = cfg.n_substeps
+    rcfg = agent_cfg.reservoir
+    agent = Agent(agent_cfg, cfg.control_dt_s)
+    params = agent.init_reservoir(jax.random.key(seed))
+    eparams = enc.make_params(agent_cfg.encoder, cfg.table, 1.5)
 
     def episode_counts(p, v):
         obs0, state = env.reset_to(p, v)
         traj = rollout(env, state, scripted_policy(lead_s))
         obs = jnp.concatenate([obs0[None], traj["obs"][:-1]])
-
-        def body(neurons, o):
-            spikes = enc.encode(o, eparams, agent.encoder, n_window, rcfg.dt_ms * 1e-3)
-            return res.run_window(neurons, spikes, params, rcfg)
-
-        return jax.lax.scan(body, res.init_state(rcfg), obs)[1], traj["valid"]
+        body = lambda st, o: agent.observe(st, o, params, eparams)
+        return jax.lax.scan(body, agent.reset(obs0, params, eparams), obs)[1], traj["valid"]
 
     starts = [((1.0, 0.0), (0.0, 0.0)), ((1.0, 0.45), (0.0, -1.0)), ((1.0, 0.45), (0.0, -1.5))]
     counts, valid = jax.jit(jax.vmap(episode_counts))(jnp.array([s[0] for s in starts]), jnp.array([s[1] for s in starts]))

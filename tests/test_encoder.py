@@ -5,7 +5,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax import encoder as enc
+from airhockey_jax.agent import encoder as enc
 from airhockey_jax.config import EncoderConfig, TableConfig
 
 CFG = EncoderConfig()

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax import reservoir as res
+from airhockey_jax.agent import reservoir as res
 from airhockey_jax.config import ReservoirConfig
 
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
-from airhockey_jax import encoder as enc
-from airhockey_jax import readout as ro
-from airhockey_jax import reservoir as res
+from airhockey_jax.agent import encoder as enc
+from airhockey_jax.agent import readout as ro
+from airhockey_jax.agent import reservoir as res
 from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, ConfigError, EnvConfig, ReadoutConfig,
                                   ReservoirConfig, TableConfig)
 from airhockey_jax.experiment import (ConditionConfig, ReadoutOverrides, ReadoutVariant, RunConfig, build_run_config,
