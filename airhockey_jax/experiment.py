@@ -18,6 +18,8 @@ import jax.numpy as jnp
 
 from airhockey_jax.agent import encoder as enc
 from airhockey_jax.agent import readout as ro
+from airhockey_jax import catalogue
+from airhockey_jax.catalogue import conf_dir, experiments
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig
 from airhockey_jax.env import make_task
 from airhockey_jax.train import Condition, TrainConfig
@@ -214,21 +216,6 @@ def from_dict(cls, data: Dict[str, Any], path: str = ""):
     return cls(**kwargs)
 
 
-def conf_dir() -> str:
-    """The Hydra config tree: `conf/` of the source tree, or the copy an installed wheel ships
-    inside the package (pyproject.toml maps `conf/` to `airhockey_jax/conf`)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    for path in (os.path.join(here, "conf"), os.path.join(os.path.dirname(here), "conf")):
-        if os.path.isfile(os.path.join(path, "config.yaml")):
-            return path
-    raise ConfigError(f"no config tree (conf/config.yaml) next to {here}; reinstall the package")
-
-
-def experiments() -> list:
-    """Names of the experiments in conf/experiment/."""
-    return sorted(f[:-5] for f in os.listdir(os.path.join(conf_dir(), "experiment")) if f.endswith(".yaml"))
-
-
 def compose(overrides) -> Tuple[Dict[str, Any], str]:
     """(resolved config tree, output directory) of Hydra command-line overrides such as
     `+experiment=paper n_seeds=3 hydra.run.dir=outputs/x`; ConfigError, in one line, for an
@@ -258,6 +245,8 @@ def compose(overrides) -> Tuple[Dict[str, Any], str]:
 def build_run_config(data: Dict[str, Any]) -> RunConfig:
     data = dict(data)
     data.pop("hydra", None)
+    if isinstance(data.get("conditions"), (list, tuple)):  # declared names -> their fields
+        data["conditions"] = catalogue.expand(list(data["conditions"]))
     run = from_dict(RunConfig, data)
     run.validate()
     if run.compilation_cache_dir:  # absolute, so a report run from elsewhere finds the run's cache

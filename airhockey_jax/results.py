@@ -10,22 +10,10 @@ import os
 
 import numpy as np
 
+from airhockey_jax.catalogue import paper_targets
+
 SMOOTH_EPISODES = 30  # paper: 30-episode moving average
 FINAL_EPISODES = 100  # final success rate over the last 100 episodes
-
-# The paper's figures (docs/facts.md §4), by the condition names of conf/experiment/paper.yaml:
-# (success level, episodes by which the paper reports it or None for an asymptote, wording).
-PAPER = {
-    "stationary": (1.00, 200, "100 % within 200 trials"),
-    "lateral_constant": (1.00, 1000, "100 % after 1000 episodes"),
-    "speed_1.0-1.5": (0.96, 1500, "above 96 % after 1500 episodes"),
-    "speed_1.0-1.5_window_0.10": (0.98, 1300, "above 98 % after 1300 episodes"),
-    "speed_0.7-0.9": (0.97, 150, "above 97 % within about 150 episodes"),
-    "speed_0.7-1.2": (0.97, 700, "about 700 episodes to reach about 97 %"),
-    "speed_0.7-1.5": (0.93, None, "asymptote about 93 %"),
-    "speed_0.5-2.0": (0.86, None, "about 86 %"),
-}
-
 
 def moving_average(x: np.ndarray, window: int = SMOOTH_EPISODES) -> np.ndarray:
     """Trailing moving average along the last axis (shorter window at the start)."""
@@ -102,13 +90,14 @@ def paper_comparison(conditions: dict, success: np.ndarray, names) -> list:
 
     Ours: final success (mean over seeds of the last FINAL_EPISODES) and the first episode at
     which the seed-mean 30-episode moving average reaches the paper's level. Reproduction targets:
-    final within 5 points, episodes within a factor of 2.
+    final within 5 points, episodes within a factor of 2. The paper's figures are those declared
+    beside each condition in conf/conditions.yaml.
     """
-    rows = []
+    rows, paper = [], paper_targets()
     for c, name in enumerate(names):
-        if name not in PAPER:
+        if name not in paper:
             continue
-        level, episodes, wording = PAPER[name]
+        level, episodes, wording = paper[name]
         mean_curve = moving_average(success[c].astype(np.float64)).mean(0)
         ours = conditions[name]["final_success_mean"]
         reached = episodes_to_reach(mean_curve, level - 1e-9)

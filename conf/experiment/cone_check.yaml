@@ -14,7 +14,7 @@ n_episodes: 400
 chunk_episodes: 100
 eval_episodes: 20
 conditions:
-  - {name: speed_1.0-1.5, x_m: 1.0, y_m: 0.45, x_window_m: 0.0, speed_min_mps: 1.0, speed_max_mps: 1.5, heading_deg: -90.0, panel: task generalization}
-  - {name: speed_0.7-1.5, x_m: 1.0, y_m: 0.45, x_window_m: 0.0, speed_min_mps: 0.7, speed_max_mps: 1.5, heading_deg: -90.0, panel: encoding range}
+  - speed_1.0-1.5
+  - speed_0.7-1.5
 agent:
   readout: {mean_direction_damping: 0.98, learning_rate: 5.0e-6, warmup_updates: 10}

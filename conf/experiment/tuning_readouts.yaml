@@ -10,10 +10,10 @@ n_seeds: 16
 n_episodes: 800
 chunk_episodes: 100
 conditions:
-  - {name: lateral_constant, x_m: 1.0, y_m: 0.45, x_window_m: 0.0, speed_min_mps: 1.2, speed_max_mps: 1.2, heading_deg: -90.0, panel: task generalization}
-  - {name: speed_1.0-1.5, x_m: 1.0, y_m: 0.45, x_window_m: 0.0, speed_min_mps: 1.0, speed_max_mps: 1.5, heading_deg: -90.0, panel: task generalization}
-  - {name: speed_0.7-1.5, x_m: 1.0, y_m: 0.45, x_window_m: 0.0, speed_min_mps: 0.7, speed_max_mps: 1.5, heading_deg: -90.0, panel: encoding range}
-  - {name: speed_0.5-2.0, x_m: 1.0, y_m: 0.45, x_window_m: 0.0, speed_min_mps: 0.5, speed_max_mps: 2.0, heading_deg: -90.0, panel: encoding range}
+  - lateral_constant
+  - speed_1.0-1.5
+  - speed_0.7-1.5
+  - speed_0.5-2.0
 readout_variants:
   - {name: eq1}
   - {name: damped_warmup10, readout: {mean_direction_damping: 0.98, learning_rate: 5.0e-6, warmup_updates: 10}}

@@ -8,8 +8,9 @@ import json
 import pathlib
 import sys
 
-PAPER = {"stationary": "100", "lateral_constant": "100", "speed_1.0-1.5": ">96", "speed_1.0-1.5_window_0.10": ">98",
-         "speed_0.7-0.9": ">97", "speed_0.7-1.2": "~97", "speed_0.7-1.5": "~93", "speed_0.5-2.0": "~86"}
+from airhockey_jax.catalogue import paper_targets
+
+PAPER = {name: f"{100 * level:.0f} %" + (f" by {ep}" if ep else "") for name, (level, ep, _) in paper_targets().items()}
 
 
 def main(out: str) -> None:
