@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReservoirConfig
+from airhockey_jax.config import ConfigError, EnvConfig, ReservoirConfig
 from airhockey_jax.env import AirHockeyEnv, make_task
 
 
@@ -244,34 +244,19 @@ def bench_numpy_agent(n_neurons: int, time_cap_s: float = 20.0, processes: int |
     return float(sum(rates)), n
 
 
-def apply_overrides(env: EnvConfig, agent: AgentConfig, overrides, auto_reset: bool = True) -> tuple:
-    """`["env.table.solver_iterations=1", "auto_reset=false", ...]` -> (EnvConfig, AgentConfig,
-    auto_reset), validated like the sweep's config."""
-    from airhockey_jax.experiment import from_dict, to_dict
+def apply_overrides(overrides, n_neurons: int | None = None) -> tuple:
+    """`["env.table.solver_iterations=1", "auto_reset=false", ...]` on the default config, in the
+    sweep's own override grammar and validation (`experiment.compose`, `build_run_config`) ->
+    (EnvConfig, AgentConfig, auto_reset); `n_neurons` sets the reservoir's size first."""
+    from airhockey_jax.experiment import build_run_config, compose
 
-    tree = {"env": to_dict(env), "agent": to_dict(agent), "auto_reset": auto_reset}
     for item in overrides:
-        key, sep, value = item.partition("=")
-        *path, leaf = key.strip().split(".")
-        node = tree
-        if not sep or (path[:1] not in (["env"], ["agent"]) and key.strip() != "auto_reset"):
+        key = item.partition("=")[0].strip()
+        if "=" not in item or not (key.startswith(("env.", "agent.")) or key == "auto_reset"):
             raise ConfigError(f"--set wants env.<key>=<value>, agent.<key>=<value> or auto_reset=<bool>, got {item!r}")
-        for p in path:
-            if not isinstance(node.get(p), dict):
-                raise ConfigError(f"unknown config key {key!r}")
-            node = node[p]
-        if leaf not in node:
-            raise ConfigError(f"unknown config key {key!r}")
-        try:
-            node[leaf] = json.loads(value)  # numbers, true/false/null, [lists]
-        except json.JSONDecodeError:
-            node[leaf] = value  # a bare string
-    env, agent = from_dict(EnvConfig, tree["env"], "env."), from_dict(AgentConfig, tree["agent"], "agent.")
-    if not isinstance(tree["auto_reset"], bool):
-        raise ConfigError(f"auto_reset must be true or false, got {tree['auto_reset']!r}")
-    env.validate()
-    agent.validate()
-    return env, agent, tree["auto_reset"]
+    sized = [] if n_neurons is None else [f"agent.reservoir.n_neurons={n_neurons}"]
+    run = build_run_config(compose(sized + list(overrides))[0])
+    return run.env, run.agent, run.auto_reset
 
 
 # The whole paper as one program: 8 conditions x 10 seeds x 2 trials side by side, and
@@ -292,8 +277,7 @@ def _bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw):
     [1.0, 1.5] m/s launch, one chunk of n_updates; `kw` sets further RunConfig fields."""
     from airhockey_jax.experiment import ConditionConfig, RunConfig
 
-    env, agent, auto_reset = apply_overrides(EnvConfig(), AgentConfig(reservoir=ReservoirConfig(n_neurons=n_neurons)),
-                                             overrides)
+    env, agent, auto_reset = apply_overrides(overrides, n_neurons)
     return RunConfig(n_seeds=max(lanes // TRIALS, 1), n_episodes=TRIALS * n_updates,
                      chunk_episodes=TRIALS * n_updates, auto_reset=auto_reset, env=env, agent=agent,
                      conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),),
@@ -468,7 +452,7 @@ def _main_kernels(args):
         env_overrides = [o for o in LEVER_BASE + list(overrides) if o.startswith("env.")]
         if (args.only and i not in args.only) or (not args.only and any(r["overrides"] == env_overrides for r in rows)):
             continue
-        cfg = apply_overrides(EnvConfig(), AgentConfig(), env_overrides)[0]
+        cfg = apply_overrides(env_overrides)[0]
         rows.append({"variant": name, "overrides": env_overrides, **substep_kernels(cfg, lanes)})
         print(json.dumps(rows[-1]), flush=True)
     meta = _meta(args)
@@ -495,7 +479,7 @@ def main(argv=None):
     ap.add_argument("--lanes-per-device", type=int, default=160, help="scaling mode: trial lanes per device")
     args = ap.parse_args(argv)
     try:
-        env_cfg = apply_overrides(EnvConfig(), AgentConfig(), args.set)[0]  # bad keys fail here, before any compile
+        env_cfg = apply_overrides(args.set)[0]  # bad keys fail here, before any compile
     except ConfigError as e:
         ap.error(str(e))
     if args.mode == "levers":
