@@ -1,0 +1,90 @@
+"""How hard is each paper condition under each geometry? The timing oracle per condition.
+
+For every launch speed of a condition (a grid over its speed range) and every open-loop timing
+"wait k control steps at home, then forward" (k = 0..49), one episode from the condition's
+start decides whether that timing succeeds (Eq. 2). Per condition and geometry it prints:
+
+- always forward: the share of speeds that k = 0 (the local optimum of an agent that does not
+  time) hits;
+- best fixed wait: the share that the best single k hits (a timing blind to the observation);
+- oracle: the share that some k hits (the ceiling of any wait-then-forward policy);
+- waits: the range of the earliest successful k over the speeds that some k hits (how much the
+  policy must read the speed to time its stroke).
+
+    python experiments/calibration/difficulty.py [GEOMETRY ...]
+
+Geometries: `reference` (the defaults), `frictionless` (`env.table.puck_damping_Nspm=0`),
+`reach_1.40` (`env.arm.ik_max_radius_m=1.40`), `start_y_0.30` (the moving pucks start at
+y = 0.30 m instead of 0.45 m), `frictionless_reach_1.40`. The window condition is taken at its
+centre start. Physics: `planar` as XLA ops (the CPU's fastest form of the same step).
+"""
+
+import dataclasses
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from airhockey_jax.config import EnvConfig
+from airhockey_jax.env import AirHockeyEnv, rollout
+from airhockey_jax.experiment import build_run_config, compose
+
+WAITS = np.arange(50)
+SPEED_STEP_MPS = 0.1
+
+
+def geometry(name: str):
+    """(EnvConfig, start y of the moving pucks in m) of a named geometry."""
+    env = EnvConfig(mjx_impl="planar", planar_kernel="xla")
+    table = lambda **kw: dataclasses.replace(env, table=dataclasses.replace(env.table, **kw))
+    arm = lambda e, **kw: dataclasses.replace(e, arm=dataclasses.replace(e.arm, **kw))
+    return {
+        "reference": (env, None),
+        "frictionless": (table(puck_damping_Nspm=0.0), None),
+        "reach_1.40": (arm(env, ik_max_radius_m=1.40), None),
+        "start_y_0.30": (env, 0.30),
+        "frictionless_reach_1.40": (arm(table(puck_damping_Nspm=0.0), ik_max_radius_m=1.40), None),
+    }[name]
+
+
+def table_for(name: str, conditions) -> list:
+    env_cfg, start_y = geometry(name)
+    env = AirHockeyEnv(env_cfg)
+    grid = {}  # (x, y, vx, vy) of each distinct start -> its row; the conditions share their speeds
+    picks = []
+    for c in conditions:
+        speeds = np.arange(c.speed_min_mps, c.speed_max_mps + 1e-9, SPEED_STEP_MPS) if c.speed_max_mps > 0 else np.zeros(1)
+        y = c.y_m if (start_y is None or c.speed_max_mps == 0) else start_y
+        h = np.deg2rad(c.heading_deg)
+        keys = [tuple(np.round((c.x_m, y, v * np.cos(h), v * np.sin(h)), 6)) for v in speeds]
+        picks.append((c.name, [grid.setdefault(k, len(grid)) for k in keys]))
+    starts = jnp.asarray(np.array(list(grid)), jnp.float32)
+
+    def one(s, k):
+        _, state = env.reset_to(s[:2], s[2:])
+        traj = rollout(env, state, lambda obs, t: (t >= k).astype(jnp.int32))
+        return traj["success"].any()
+
+    ok = np.asarray(jax.jit(jax.vmap(jax.vmap(one, (None, 0)), (0, None)))(starts, jnp.asarray(WAITS)))
+    out = []
+    for cname, rows in picks:
+        o = ok[rows]
+        hit = o.any(1)
+        first = np.argmax(o, 1)[hit]
+        waits = f"{first.min()}-{first.max()}" if hit.any() else "none"
+        out.append((cname, o[:, 0].mean(), o.mean(0).max(), hit.mean(), waits))
+    return out
+
+
+def main(names):
+    conditions = build_run_config(compose(["+experiment=paper"])[0]).conditions
+    print("| geometry | condition | always forward | best fixed wait | oracle | earliest wait (steps) |")
+    print("|---|---|---|---|---|---|")
+    for name in names:
+        for cname, fwd, fixed, oracle, waits in table_for(name, conditions):
+            print(f"| {name} | {cname} | {100 * fwd:.0f} % | {100 * fixed:.0f} % | {100 * oracle:.0f} % | {waits} |", flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] or ["reference", "frictionless", "reach_1.40", "start_y_0.30", "frictionless_reach_1.40"])
