@@ -318,6 +318,12 @@ class ReadoutConfig:
                f"readout.mean_direction_damping must be in [0, 1), got {self.mean_direction_damping}")
 
 
+# The ReadoutConfig fields that may differ between the lanes of one program (learner variants,
+# a condition's own rule): the learning rule reads them from `readout.RuleParams`, a condition or
+# variant sets them through `experiment.ReadoutOverrides`; both are built from this list.
+LANE_RULE_FIELDS = ("learning_rate", "mean_direction_damping", "warmup_updates", "baseline_rate")
+
+
 @dataclasses.dataclass(frozen=True)
 class AgentConfig:
     encoder: EncoderConfig = EncoderConfig()

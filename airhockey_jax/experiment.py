@@ -20,27 +20,27 @@ from airhockey_jax.agent import encoder as enc
 from airhockey_jax.agent import readout as ro
 from airhockey_jax import catalogue
 from airhockey_jax.catalogue import conf_dir, experiments
-from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig, ReadoutConfig
+from airhockey_jax.config import LANE_RULE_FIELDS, AgentConfig, ConfigError, EnvConfig, ReadoutConfig
 from airhockey_jax.env import make_task
 from airhockey_jax.train import Condition, TrainConfig
 
 
-@dataclasses.dataclass(frozen=True)
-class ReadoutOverrides:
-    """A condition's own learning-rule settings; None keeps the run's `agent.readout` value.
-    These are the fields a lane may vary (`readout.RuleParams`); the rest fix the program."""
-
-    learning_rate: Optional[float] = None
-    mean_direction_damping: Optional[float] = None
-    warmup_updates: Optional[int] = None
-    baseline_rate: Optional[float] = None
-
+class _Overrides:
     def set_fields(self) -> Dict[str, Any]:
         return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
 
     def merged(self, other: "ReadoutOverrides") -> "ReadoutOverrides":
         """These overrides with `other`'s set fields on top."""
         return dataclasses.replace(self, **other.set_fields())
+
+
+_READOUT_TYPES = typing.get_type_hints(ReadoutConfig)
+ReadoutOverrides = dataclasses.make_dataclass(
+    "ReadoutOverrides", [(name, Optional[_READOUT_TYPES[name]], None) for name in LANE_RULE_FIELDS],
+    bases=(_Overrides,), frozen=True, namespace={"__module__": __name__})
+ReadoutOverrides.__doc__ = """A condition's own learning-rule settings, one optional field per
+name of `config.LANE_RULE_FIELDS` (the fields a lane may vary, `readout.RuleParams`); None keeps
+the run's `agent.readout` value, and the rest of `agent.readout` fixes the program."""
 
 
 @dataclasses.dataclass(frozen=True)

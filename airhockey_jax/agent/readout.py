@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from airhockey_jax.config import ReadoutConfig
+from airhockey_jax.config import LANE_RULE_FIELDS, ReadoutConfig
 
 
 def init_weights(key, n_neurons: int, cfg: ReadoutConfig) -> jnp.ndarray:
@@ -65,21 +65,19 @@ def damp_mean_direction(G: jnp.ndarray, s_sum: jnp.ndarray, damping: float) -> j
     return G - damping * u[:, None] * (u @ G)[None, :]
 
 
-@chex.dataclass
-class RuleParams:
-    """The learning rule's per-lane settings (a pytree, so one program can vmap over learner
-    variants): the ReadoutConfig fields of the same names, as arrays."""
-
-    learning_rate: jnp.ndarray  # () alpha of Eq. 1
-    mean_direction_damping: jnp.ndarray  # () c of damp_mean_direction (0 = Eq. 1)
-    warmup_updates: jnp.ndarray  # () float; 0 = Eq. 1's constant step
-    baseline_rate: jnp.ndarray  # () 0 = Eq. 1 (no reward baseline)
+RuleParams = chex.dataclass(type("RuleParams", (), {
+    "__doc__": """The learning rule's per-lane settings (a pytree, so one program can vmap over
+    learner variants): the ReadoutConfig fields named in `config.LANE_RULE_FIELDS`, each a ()
+    float32 array (learning_rate: alpha of Eq. 1; mean_direction_damping: c of
+    damp_mean_direction, 0 = Eq. 1; warmup_updates: 0 = Eq. 1's constant step; baseline_rate:
+    0 = Eq. 1, no reward baseline).""",
+    "__module__": __name__,
+    "__annotations__": {name: jnp.ndarray for name in LANE_RULE_FIELDS},
+}))
 
 
 def rule_params(cfg: ReadoutConfig) -> RuleParams:
-    f = lambda x: jnp.asarray(x, jnp.float32)
-    return RuleParams(learning_rate=f(cfg.learning_rate), mean_direction_damping=f(cfg.mean_direction_damping),
-                      warmup_updates=f(cfg.warmup_updates), baseline_rate=f(cfg.baseline_rate))
+    return RuleParams(**{name: jnp.asarray(getattr(cfg, name), jnp.float32) for name in LANE_RULE_FIELDS})
 
 
 def step_size(rule: RuleParams, updates_done) -> jnp.ndarray:
