@@ -313,10 +313,10 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
 
 
 def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrides=()):
-    """The sweep's own sharded program (`sweep.Runner`, lanes over a 1-D device mesh)
+    """The sweep's own sharded program (`runner.Runner`, lanes over a 1-D device mesh)
     on 1, 2, 4, ... of the visible devices with the same lanes per device; rows with agent
     steps/s per device and the scaling efficiency against one device."""
-    from airhockey_jax.sweep import Runner
+    from airhockey_jax.runner import Runner
 
     counts, n = [], 1
     while n <= jax.device_count():

@@ -43,7 +43,9 @@ def load_run(run_dir: str, compilation_cache: bool = False):
     finished run; `compilation_cache`: use the run's persistent compilation cache (CLI only)."""
     import orbax.checkpoint as ocp
 
-    from airhockey_jax.sweep import Runner, restore_checkpoint, use_compilation_cache
+    from airhockey_jax.checkpoint import restore_checkpoint
+    from airhockey_jax.runner import Runner
+    from airhockey_jax.sweep import use_compilation_cache
 
     config = os.path.join(run_dir, "config.yaml")
     if not os.path.exists(config):

@@ -17,158 +17,26 @@ import io
 import json
 import logging
 import os
-import shutil
 import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import yaml
-from jax.sharding import Mesh, NamedSharding
 
 with contextlib.redirect_stdout(io.StringIO()):  # MJX prints a line for each optional backend not installed (warp-lang)
     import mujoco.mjx  # noqa: F401
-from jax.sharding import PartitionSpec as P
 
 from airhockey_jax import results, rundir
+from airhockey_jax.checkpoint import empty_metrics, restore_latest, to_saveable
 from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import RunConfig, build_run_config, compose, conditions_pytree, readout_of, to_dict
-from airhockey_jax.train import make_train
-
-
-class PhysicsError(RuntimeError):
-    """The simulation produced non-finite values."""
-
-
-class LearningError(RuntimeError):
-    """The learned state (readout weights) became non-finite."""
+from airhockey_jax.experiment import RunConfig, build_run_config, compose, to_dict
+from airhockey_jax.runner import LearningError, PhysicsError, Runner, check_memory
 
 
 def _fmt(seconds: float) -> str:
     seconds = int(max(seconds, 0))
     return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
-
-
-def seed_keys(run: RunConfig):
-    return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run.seed), s))(jnp.arange(run.n_seeds))
-
-
-class Runner:
-    """The compiled, lane-batched pieces of one run.
-
-    Lanes are conditions x seeds flattened (lane c * n_seeds + s) and vmapped once; with several
-    devices the lane axis is sharded over a 1-D mesh (`NamedSharding`) and the training chunk is
-    a `shard_map` over it, so each device runs its share of the lanes independently.
-    On one device the chunk is the plain vmapped program.
-    """
-
-    def __init__(self, run: RunConfig):
-        self.run = run
-        self.fns = make_train(run.train_config())
-        C, S = len(run.conditions), run.n_seeds
-        self.n_lanes = C * S
-        devices = jax.devices() if run.n_devices == 0 else jax.devices()[: run.n_devices]
-        if run.n_devices > len(jax.devices()):
-            raise ConfigError(f"n_devices={run.n_devices} but only {len(jax.devices())} device(s) are visible")
-        if self.n_lanes % len(devices):
-            raise ConfigError(f"{C} condition(s) x {S} seed(s) = {self.n_lanes} lanes do not divide over "
-                              f"{len(devices)} devices; change n_seeds or set n_devices")
-        self.mesh = Mesh(np.array(devices), ("lanes",))
-        lanes = NamedSharding(self.mesh, P("lanes"))
-        place = lambda tree: jax.device_put(tree, lanes)
-        conds = conditions_pytree(run)
-        self.conditions = place(jax.tree.map(lambda x: jnp.repeat(x, S, axis=0), conds))
-        self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
-        trials = run.agent.readout.trials_per_update
-        self.updates_per_chunk = run.chunk_episodes // trials
-        # the programs are named functions, so JAX's compile logs and profiles name them
-        def init_lane(key_data, cond):
-            return self.fns.init(jax.random.wrap_key_data(key_data), cond)
-
-        def train_chunk(state, cond):
-            return self.fns.run(state, cond, self.updates_per_chunk)
-
-        # the state is placed as the chunk returns it, so the second chunk reuses the first's program
-        self.init = jax.jit(jax.vmap(init_lane), out_shardings=lanes)
-        # several devices: a shard_map, so each device runs the loop over its own lanes with no
-        # collective inside it (the lanes are independent; under plain jit the auto-reset
-        # while_loop's predicate and its per-lane metric writes would be cross-device operations
-        # at every control step). One device: the plain vmapped program.
-        chunk = jax.vmap(train_chunk)
-        if len(devices) > 1:
-            chunk = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"),
-                                  check_vma=False)
-        self.run_chunk = jax.jit(chunk, donate_argnums=0)
-
-        def evaluate(state, cond, key):
-            keys = jax.random.split(key, run.eval_episodes)
-            summ, _, traj = jax.vmap(self.fns.episode, (None, None, None, 0))(state.weights, state.reservoir, cond, keys)
-            return summ, {k: traj[k] for k in ("p_forward", "distance_m", "valid", "action", "success")}
-
-        # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
-        # key is an argument, not a constant, so runs that differ only in seed share the program
-        self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-
-        def evaluate_keyed(state, cond, key):
-            return jax.vmap(evaluate, (0, 0, None))(state, cond, key)
-
-        self.evaluate_keyed = jax.jit(evaluate_keyed)
-        self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
-        self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
-
-        def weights_finite(state):
-            return jnp.isfinite(state.weights).all(axis=(-2, -1))
-
-        self.weights_finite = jax.jit(weights_finite)  # (lanes,) bool
-
-    def grid(self, tree, n_conditions=None):
-        """Host copy with the lane axis split into (condition, seed); `n_conditions` for a subset
-        of whole conditions' lanes (default: all of the run's)."""
-        C, S = n_conditions or len(self.run.conditions), self.run.n_seeds
-        return jax.tree.map(lambda x: np.asarray(x).reshape(C, S, *np.shape(x)[1:]), _fetch(tree))
-
-
-def _fetch(tree):
-    """Device -> host; across processes (multi-host runs) via an all-gather."""
-    if jax.process_count() > 1:
-        from jax.experimental import multihost_utils
-
-        return multihost_utils.process_allgather(tree, tiled=True)
-    return jax.device_get(tree)
-
-
-def estimated_bytes_per_device(run: RunConfig) -> int:
-    """A lower bound of the device memory the training chunk holds live, per device: each lane's
-    input synapses (N x 60) and, per trial, its e-prop carry (3 arrays of N x 2) twice (the
-    auto-reset loop computes the next update's state beside the current one) and one control
-    window's input currents (T x N), in float32. XLA's temporaries come on top."""
-    n = run.agent.reservoir.n_neurons
-    k = run.agent.readout.trials_per_update
-    window = int(round(run.env.control_dt_s * 1000.0 / run.agent.reservoir.dt_ms))
-    per_lane = 4 * (n * 6 * run.agent.encoder.n_per_variable + k * (2 * 6 * n + window * n))
-    n_devices = run.n_devices or jax.device_count()
-    return per_lane * -(-len(run.conditions) * run.n_seeds // n_devices)
-
-
-def device_memory_bytes() -> int | None:
-    """Memory of the first device (a GPU's allocator limit; the host's RAM for the CPU)."""
-    stats = jax.devices()[0].memory_stats() or {}
-    if "bytes_limit" in stats:
-        return int(stats["bytes_limit"])
-    if jax.devices()[0].platform == "cpu":
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    return None
-
-
-def check_memory(run: RunConfig) -> None:
-    """Refuse, before compiling, a run whose lanes cannot fit the device's memory."""
-    need, have = estimated_bytes_per_device(run), device_memory_bytes()
-    if have is not None and need > have:
-        lanes = len(run.conditions) * run.n_seeds
-        raise ConfigError(f"{lanes} lanes of {run.agent.reservoir.n_neurons} neurons need at least "
-                          f"{need / 2**30:.1f} GiB per device, more than its {have / 2**30:.1f} GiB; "
-                          "run fewer seeds or conditions, or spread them over more devices")
 
 
 def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = None) -> dict:
@@ -266,7 +134,7 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
         done += run.chunk_episodes
         wall_s = wall_before + time.time() - t0
         manager.save(done, args=ocp.args.StandardSave(
-            {"state": _to_saveable(state, run), "metrics": {k: v[:, :, :done] for k, v in metrics.items()},
+            {"state": to_saveable(state, run), "metrics": {k: v[:, :, :done] for k, v in metrics.items()},
              "wall_s": np.float64(wall_s)}))
         rate = (time.time() - t_run) / (i + 1)
         log(f"[{done:>6}/{run.n_episodes} episodes] success {metrics['success'][:, :, sl].mean():.2f} "
@@ -288,67 +156,6 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
                                 "wall_s": summary["wall_s"]})
     log(f"complete: results in {out_dir}")
     return summary
-
-
-def empty_metrics(run: RunConfig, n_episodes: int | None = None) -> dict:
-    """The per-episode table, (conditions, seeds, episodes) per column, before any episode."""
-    shape = (len(run.conditions), run.n_seeds, run.n_episodes if n_episodes is None else n_episodes)
-    return {k: np.zeros(shape, dt) for k, dt in (("success", bool), ("ret", np.float32), ("length", np.int32))}
-
-
-def restore_checkpoint(manager, episodes: int, fresh, run: RunConfig):
-    """(state, metrics (C, S, run.n_episodes) filled up to `episodes`, wall seconds so far) of the
-    checkpoint after `episodes` episodes; `fresh` is the state `init` gives for `run`. Raises
-    ValueError if the checkpoint's update count disagrees with its step."""
-    import orbax.checkpoint as ocp
-
-    target = {"state": _to_saveable(fresh, run), "metrics": empty_metrics(run, episodes), "wall_s": np.float64(0)}
-    restored = manager.restore(episodes, args=ocp.args.StandardRestore(target))
-    state = _from_saveable(restored["state"], fresh)
-    updates = np.asarray(jax.device_get(state.updates_done))
-    if not (updates * run.agent.readout.trials_per_update == episodes).all():
-        raise ValueError(f"its update counts ({updates.min()}-{updates.max()}) do not match {episodes} episodes")
-    metrics = empty_metrics(run)
-    for k, v in restored["metrics"].items():
-        metrics[k][:, :, :episodes] = np.asarray(v)
-    return state, metrics, float(restored["wall_s"])
-
-
-def restore_latest(manager, out_dir: str, fresh, run: RunConfig, log):
-    """(episodes, state, metrics, wall seconds) of the newest readable checkpoint. An unreadable
-    one is moved to `checkpoints_unreadable/` with a warning and the previous one is tried."""
-    for episodes in rundir.checkpoint_steps(out_dir):
-        try:
-            return (episodes, *restore_checkpoint(manager, episodes, fresh, run))
-        except Exception as e:  # orbax raises many types for a damaged checkpoint
-            reason = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
-            bad = os.path.join(out_dir, "checkpoints_unreadable", str(episodes))
-            os.makedirs(os.path.dirname(bad), exist_ok=True)
-            shutil.rmtree(bad, ignore_errors=True)
-            os.replace(os.path.join(out_dir, rundir.CHECKPOINTS, str(episodes)), bad)
-            manager.reload()
-            log(f"warning: the checkpoint after {episodes} episodes is unreadable ({reason}); moved to {bad}, "
-                "trying the previous one")
-    raise ConfigError(f"{out_dir}: no readable checkpoint is left (unreadable ones are in "
-                      "checkpoints_unreadable/); delete the directory to start the run anew")
-
-
-def _to_saveable(state, run: RunConfig) -> dict:
-    """What a checkpoint holds: the learned part of the state. The reservoirs (input synapses
-    and mismatch, most of the bytes) are a pure function of the seed and are redrawn by `init`.
-    The reward baseline is learned state only when a condition uses it (baseline_rate > 0)."""
-    saved = {"weights": state.weights, "opt_state": state.opt_state, "key": jax.random.key_data(state.key),
-             "updates_done": state.updates_done}
-    if any(readout_of(run, c).baseline_rate > 0 for c in run.conditions):
-        saved["baseline"] = state.baseline
-    return saved
-
-
-def _from_saveable(saved: dict, fresh):
-    """`fresh`: the state `init` gives for the same run (it supplies the reservoirs)."""
-    return fresh.replace(weights=saved["weights"], opt_state=saved["opt_state"], updates_done=saved["updates_done"],
-                         key=jax.random.wrap_key_data(jnp.asarray(saved["key"])),
-                         baseline=saved.get("baseline", fresh.baseline))
 
 
 def use_compilation_cache(run: RunConfig) -> None:

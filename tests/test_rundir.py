@@ -14,7 +14,8 @@ from test_train import BACKEND_COMPILE, tiny_run
 
 from airhockey_jax import rundir, sweep
 from airhockey_jax.config import ConfigError, ReadoutConfig
-from airhockey_jax.sweep import LearningError, Runner, execute
+from airhockey_jax.runner import LearningError, Runner
+from airhockey_jax.sweep import execute
 
 
 class _Interrupt(Exception):

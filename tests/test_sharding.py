@@ -12,7 +12,8 @@ SCRIPT = textwrap.dedent(
     import sys, jax
     sys.path.insert(0, {tests!r})
     from test_train import tiny_run
-    from airhockey_jax.sweep import Runner, execute
+    from airhockey_jax.runner import Runner
+    from airhockey_jax.sweep import execute
     import dataclasses
     assert jax.device_count() == 4, jax.devices()
     one = dataclasses.replace(tiny_run(), n_devices=1)

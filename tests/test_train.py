@@ -21,7 +21,8 @@ from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, Conf
 from airhockey_jax.experiment import (ConditionConfig, ReadoutOverrides, ReadoutVariant, RunConfig, build_run_config,
                                      conditions_pytree, readout_of, to_dict)
 from airhockey_jax.env import AirHockeyEnv
-from airhockey_jax.sweep import PhysicsError, Runner, execute
+from airhockey_jax.runner import PhysicsError, Runner
+from airhockey_jax.sweep import execute
 from airhockey_jax.train import make_train
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

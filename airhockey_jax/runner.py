@@ -1,0 +1,146 @@
+"""The lanes of a run and their compiled programs: conditions x reservoir seeds flattened into
+one lane axis (lane c * n_seeds + s), vmapped once and, with several devices, sharded over a
+1-D mesh; and the memory a run's lanes need, checked before anything compiles."""
+
+from __future__ import annotations
+
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from airhockey_jax.config import ConfigError
+from airhockey_jax.experiment import RunConfig, conditions_pytree
+from airhockey_jax.train import make_train
+
+
+class PhysicsError(RuntimeError):
+    """The simulation produced non-finite values."""
+
+
+class LearningError(RuntimeError):
+    """The learned state (readout weights) became non-finite."""
+
+
+def seed_keys(run: RunConfig):
+    return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run.seed), s))(jnp.arange(run.n_seeds))
+
+
+class Runner:
+    """The compiled, lane-batched pieces of one run.
+
+    Lanes are conditions x seeds flattened (lane c * n_seeds + s) and vmapped once; with several
+    devices the lane axis is sharded over a 1-D mesh (`NamedSharding`) and the training chunk is
+    a `shard_map` over it, so each device runs its share of the lanes independently.
+    On one device the chunk is the plain vmapped program.
+    """
+
+    def __init__(self, run: RunConfig):
+        self.run = run
+        self.fns = make_train(run.train_config())
+        C, S = len(run.conditions), run.n_seeds
+        self.n_lanes = C * S
+        devices = jax.devices() if run.n_devices == 0 else jax.devices()[: run.n_devices]
+        if run.n_devices > len(jax.devices()):
+            raise ConfigError(f"n_devices={run.n_devices} but only {len(jax.devices())} device(s) are visible")
+        if self.n_lanes % len(devices):
+            raise ConfigError(f"{C} condition(s) x {S} seed(s) = {self.n_lanes} lanes do not divide over "
+                              f"{len(devices)} devices; change n_seeds or set n_devices")
+        self.mesh = Mesh(np.array(devices), ("lanes",))
+        lanes = NamedSharding(self.mesh, P("lanes"))
+        place = lambda tree: jax.device_put(tree, lanes)
+        conds = conditions_pytree(run)
+        self.conditions = place(jax.tree.map(lambda x: jnp.repeat(x, S, axis=0), conds))
+        self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
+        trials = run.agent.readout.trials_per_update
+        self.updates_per_chunk = run.chunk_episodes // trials
+        # the programs are named functions, so JAX's compile logs and profiles name them
+        def init_lane(key_data, cond):
+            return self.fns.init(jax.random.wrap_key_data(key_data), cond)
+
+        def train_chunk(state, cond):
+            return self.fns.run(state, cond, self.updates_per_chunk)
+
+        # the state is placed as the chunk returns it, so the second chunk reuses the first's program
+        self.init = jax.jit(jax.vmap(init_lane), out_shardings=lanes)
+        # several devices: a shard_map, so each device runs the loop over its own lanes with no
+        # collective inside it (the lanes are independent; under plain jit the auto-reset
+        # while_loop's predicate and its per-lane metric writes would be cross-device operations
+        # at every control step). One device: the plain vmapped program.
+        chunk = jax.vmap(train_chunk)
+        if len(devices) > 1:
+            chunk = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"),
+                                  check_vma=False)
+        self.run_chunk = jax.jit(chunk, donate_argnums=0)
+
+        def evaluate(state, cond, key):
+            keys = jax.random.split(key, run.eval_episodes)
+            summ, _, traj = jax.vmap(self.fns.episode, (None, None, None, 0))(state.weights, state.reservoir, cond, keys)
+            return summ, {k: traj[k] for k in ("p_forward", "distance_m", "valid", "action", "success")}
+
+        # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
+        # key is an argument, not a constant, so runs that differ only in seed share the program
+        self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
+
+        def evaluate_keyed(state, cond, key):
+            return jax.vmap(evaluate, (0, 0, None))(state, cond, key)
+
+        self.evaluate_keyed = jax.jit(evaluate_keyed)
+        self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
+        self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
+
+        def weights_finite(state):
+            return jnp.isfinite(state.weights).all(axis=(-2, -1))
+
+        self.weights_finite = jax.jit(weights_finite)  # (lanes,) bool
+
+    def grid(self, tree, n_conditions=None):
+        """Host copy with the lane axis split into (condition, seed); `n_conditions` for a subset
+        of whole conditions' lanes (default: all of the run's)."""
+        C, S = n_conditions or len(self.run.conditions), self.run.n_seeds
+        return jax.tree.map(lambda x: np.asarray(x).reshape(C, S, *np.shape(x)[1:]), _fetch(tree))
+
+
+def _fetch(tree):
+    """Device -> host; across processes (multi-host runs) via an all-gather."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(tree, tiled=True)
+    return jax.device_get(tree)
+
+
+def estimated_bytes_per_device(run: RunConfig) -> int:
+    """A lower bound of the device memory the training chunk holds live, per device: each lane's
+    input synapses (N x 60) and, per trial, its e-prop carry (3 arrays of N x 2) twice (the
+    auto-reset loop computes the next update's state beside the current one) and one control
+    window's input currents (T x N), in float32. XLA's temporaries come on top."""
+    n = run.agent.reservoir.n_neurons
+    k = run.agent.readout.trials_per_update
+    window = int(round(run.env.control_dt_s * 1000.0 / run.agent.reservoir.dt_ms))
+    per_lane = 4 * (n * 6 * run.agent.encoder.n_per_variable + k * (2 * 6 * n + window * n))
+    n_devices = run.n_devices or jax.device_count()
+    return per_lane * -(-len(run.conditions) * run.n_seeds // n_devices)
+
+
+def device_memory_bytes() -> int | None:
+    """Memory of the first device (a GPU's allocator limit; the host's RAM for the CPU)."""
+    stats = jax.devices()[0].memory_stats() or {}
+    if "bytes_limit" in stats:
+        return int(stats["bytes_limit"])
+    if jax.devices()[0].platform == "cpu":
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return None
+
+
+def check_memory(run: RunConfig) -> None:
+    """Refuse, before compiling, a run whose lanes cannot fit the device's memory."""
+    need, have = estimated_bytes_per_device(run), device_memory_bytes()
+    if have is not None and need > have:
+        lanes = len(run.conditions) * run.n_seeds
+        raise ConfigError(f"{lanes} lanes of {run.agent.reservoir.n_neurons} neurons need at least "
+                          f"{need / 2**30:.1f} GiB per device, more than its {have / 2**30:.1f} GiB; "
+                          "run fewer seeds or conditions, or spread them over more devices")
