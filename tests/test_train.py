@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
+import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic, tiny_run's physics)
 from airhockey_jax.agent import encoder as enc
 from airhockey_jax.agent import readout as ro
 from airhockey_jax.agent import reservoir as res
@@ -33,10 +34,12 @@ def tiny_run(**kw) -> RunConfig:
     base = dict(
         name="tiny", n_seeds=2, n_episodes=4, chunk_episodes=2, eval_episodes=1,
         conditions=(ConditionConfig(), LATERAL),
-        # planar physics as XLA ops: the trainer's tests compile it in a third of MJX's time; the
-        # physics itself is checked against MJX and plain MuJoCo in test_planar and test_table
-        env=EnvConfig(time_limit_s=0.6, mjx_impl="planar", planar_kernel="xla"),
-        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=24), readout=ReadoutConfig(learning_rate=1e-3, init_std=0.1)),
+        # the trainer's plumbing holds for any deterministic physics: the physics-free stand-in of
+        # kinematic.py and a rolled reservoir loop compile in a fraction of the real step's time;
+        # the physics itself is checked in test_planar, test_table and test_env, and learns below
+        env=EnvConfig(time_limit_s=0.6, mjx_impl="kinematic"),
+        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=24, scan_unroll=1),
+                          readout=ReadoutConfig(learning_rate=1e-3, init_std=0.1)),
     )
     base.update(kw)
     return RunConfig(**base)
@@ -330,7 +333,7 @@ def test_nan_blow_up_is_reported_and_not_written(tmp_path):
         ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),
         ({"env": {"table": {"cone": "conical"}}}, "cone must be 'elliptic' or 'pyramidal'"),
         ({"env": {"table": {"cone": "pyramidal"}}}, "pyramidal cone needs rim_friction <= 10"),
-        ({"env": {"mjx_impl": "cuda"}}, "mjx_impl must be 'auto', 'jax', 'warp' or 'planar'"),
+        ({"env": {"mjx_impl": "cuda"}}, "mjx_impl must be 'auto', 'jax', 'warp', 'planar' or 'kinematic'"),
         ({"env": {"mjx_impl": "warp", "warp_max_lanes": 0}}, "warp_max_lanes must be >= 1"),
         ({"env": {"mjx_impl": "planar", "planar_kernel": "triton"}}, "planar_kernel must be"),
         ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
@@ -421,7 +424,8 @@ def test_learning_improves_on_the_stationary_puck():
         # untrained agent already succeeds on most stationary episodes
         n_seeds=3, n_episodes=120, conditions=(ConditionConfig(),),
         env=EnvConfig(mjx_impl="planar", planar_kernel="xla", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM)),
-        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=128), readout=ReadoutConfig(learning_rate=2e-6, init_std=0.0)),
+        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=128, scan_unroll=1),  # rolled loop: a faster compile
+                          readout=ReadoutConfig(learning_rate=2e-6, init_std=0.0)),
     )
     fns = make_train(run.train_config())
     cond = _cond(conditions_pytree(run), 0)
