@@ -38,7 +38,7 @@ declare -A probe=(
   [combined_adam]="$nofric $part $reach $neuron agent.readout.optimizer=adam|$adam"
   [elastic]="$ref $elastic|$sgd"
   [paper_physics_adam]="$nofric $elastic agent.readout.optimizer=adam|$adam"
-  [preroll]="$ref $preroll|$sgd"
+  [preroll]="$ref $preroll auto_reset=false|$sgd"  # the fixed schedule: auto-reset would pre-roll the next pair at every step
   [width_0.75]="$ref $width|$sgd"
 )
 names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75)
