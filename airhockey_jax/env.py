@@ -35,7 +35,6 @@ from airhockey_jax.physics.backend import PhysicsState
 from airhockey_jax.physics.table import make_model
 
 
-
 @chex.dataclass
 class TaskParams:
     """Puck start distribution of one condition, robot frame (vmappable over conditions).
