@@ -167,39 +167,45 @@ def _numpy_agent_worker(args):
     import mujoco
 
     from airhockey_jax.agent import reservoir as res
-    from airhockey_jax.config import ReadoutConfig
+    from airhockey_jax.config import N_OBS, ROBOT_BASE_WORLD_X_M, EncoderConfig, ReadoutConfig, table_bounds_robot
     from airhockey_jax.physics.table import make_model
 
-    cfg, rcfg, ocfg = EnvConfig(), ReservoirConfig(n_neurons=n_neurons), ReadoutConfig()
+    cfg, ecfg, rcfg, ocfg = EnvConfig(), EncoderConfig(), ReservoirConfig(n_neurons=n_neurons), ReadoutConfig()
     arm = cfg.arm
-    p = jax.device_get(res.init_params(jax.random.key(seed), rcfg, 60))
+    p = jax.device_get(res.init_params(jax.random.key(seed), rcfg, N_OBS * ecfg.n_per_variable))
     w_in, tau_m, tau_s, tau_a = p.w_in_pA, p.tau_mem_ms, p.tau_syn_ms, p.tau_ahp_ms
     gain, thr, refr = p.gain_ratio, p.threshold_pA, p.refractory_ms
     dsyn, dahp = np.exp(-1.0 / tau_s), np.exp(-1.0 / tau_a)
     m = make_model(cfg)
     rng = np.random.default_rng(seed)
     w = rng.normal(0, ocfg.init_std, (n_neurons, 2))
-    lo = np.array([0.536, -0.519, -1.5, -1.5, 0.536, -0.519])
-    hi = np.array([2.484, 0.519, 1.5, 1.5, 2.484, 0.519])
-    centres = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, 10)[None]
-    sigma = (hi - lo) / 9
+    # the encoder's ranges and tuning (encoder.make_params, rates_hz) for the bench's launches
+    x_lo, x_hi, y_lo, y_hi = table_bounds_robot(cfg.table)
+    v = BENCH_SPEED_MAX_MPS
+    lo, hi = np.array([x_lo, y_lo, -v, -v, x_lo, y_lo]), np.array([x_hi, y_hi, v, v, x_hi, y_hi])
+    n = ecfg.n_per_variable
+    centres = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n)[None]
+    sigma = ecfg.width_factor * (hi - lo) / (n - 1)
+    window = int(round(cfg.control_dt_s * 1000.0 / rcfg.dt_ms))  # reservoir steps a control step
+    decay = np.exp(-1.0 / ocfg.filter_frames)
+    base = np.array([ROBOT_BASE_WORLD_X_M, 0.0])  # robot frame = world - base
     q_home = _ik_np(np.array(cfg.primitives.home_xy_m), arm)
     steps, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < time_cap_s:
         d = mujoco.MjData(m)
         d.qpos[:3] = q_home
-        d.qpos[3:5] = (1.0 - 1.51, 0.45)
+        d.qpos[3:5] = np.array([1.0, 0.45]) + base
         d.qvel[4] = -1.2
         i_mem, i_syn, i_ahp, ref_left = (np.zeros(n_neurons) for _ in range(4))
         s_f, trace, grad, qdf = np.zeros(n_neurons), np.zeros((n_neurons, 2)), np.zeros((n_neurons, 2)), np.zeros(3)
         for _ in range(cfg.max_steps):
-            obs = np.concatenate([d.qpos[3:5] + (1.51, 0), d.qvel[3:5], [0.7, 0.0]])
+            obs = np.concatenate([d.qpos[3:5] - base, d.qvel[3:5], cfg.primitives.home_xy_m])
             x = np.clip(obs, lo, hi)
-            rates = (140 * np.exp(-((x[:, None] - centres) ** 2) / (2 * sigma[:, None] ** 2))).ravel()
-            cum = np.floor(rates[None] * (np.arange(21)[:, None] * 1e-3) + 0.5)
+            rates = (ecfg.peak_rate_hz * np.exp(-((x[:, None] - centres) ** 2) / (2 * sigma[:, None] ** 2))).ravel()
+            cum = np.floor(rates[None] * (np.arange(window + 1)[:, None] * rcfg.dt_ms * 1e-3) + ecfg.phase)
             spikes_in = cum[1:] - cum[:-1]
             counts = np.zeros(n_neurons)
-            for k in range(20):
+            for k in range(window):
                 i_syn = i_syn * dsyn + w_in @ spikes_in[k]
                 drive = gain * np.maximum(i_syn - i_ahp, 0)
                 fb = rcfg.feedback_gain * i_mem / (1 + np.exp(-(i_mem - rcfg.feedback_threshold_pA) / rcfg.feedback_norm_pA))
@@ -211,7 +217,7 @@ def _numpy_agent_worker(args):
                 ref_left = np.where(spk, refr, ref_left - 1)
                 i_ahp = i_ahp * dahp + rcfg.ahp_jump_pA * spk
                 counts += spk
-            s_f = np.exp(-0.5) * s_f + counts
+            s_f = decay * s_f + counts
             z = s_f @ w
             pi = np.exp(z - z.max())
             pi /= pi.sum()
@@ -219,7 +225,7 @@ def _numpy_agent_worker(args):
             trace = ocfg.gamma * trace + s_f[:, None] * (pi - np.eye(2)[a])[None]
             q_des = _ik_np(np.array(cfg.primitives.forward_xy_m if a else cfg.primitives.home_xy_m), arm)
             qdf = _numpy_control_step(mujoco, m, d, q_des, qdf, cfg)
-            grad += -0.1 * trace
+            grad += cfg.reward.step_penalty * trace
             steps += 1
     return steps / (time.perf_counter() - t0)
 
@@ -270,6 +276,7 @@ def paper_estimate_s(row: dict) -> float:
 
 
 TRIALS = 2  # trials per update: a seed is 2 trial lanes
+BENCH_SPEED_MIN_MPS, BENCH_SPEED_MAX_MPS = 1.0, 1.5  # the benchmarks' lateral launches
 
 
 def _bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw):
@@ -280,7 +287,8 @@ def _bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw):
     env, agent, auto_reset = apply_overrides(overrides, n_neurons)
     return RunConfig(n_seeds=max(lanes // TRIALS, 1), n_episodes=TRIALS * n_updates,
                      chunk_episodes=TRIALS * n_updates, auto_reset=auto_reset, env=env, agent=agent,
-                     conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5),),
+                     conditions=(ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=BENCH_SPEED_MIN_MPS,
+                                                 speed_max_mps=BENCH_SPEED_MAX_MPS),),
                      **kw)
 
 
