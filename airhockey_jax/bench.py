@@ -186,7 +186,7 @@ def _numpy_agent_worker(args):
     n = ecfg.n_per_variable
     centres = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n)[None]
     sigma = ecfg.width_factor * (hi - lo) / (n - 1)
-    window = int(round(cfg.control_dt_s * 1000.0 / rcfg.dt_ms))  # reservoir steps a control step
+    window = rcfg.window_steps(cfg.control_dt_s)
     decay = np.exp(-1.0 / ocfg.filter_frames)
     base = np.array([ROBOT_BASE_WORLD_X_M, 0.0])  # robot frame = world - base
     q_home = _ik_np(np.array(cfg.primitives.home_xy_m), arm)

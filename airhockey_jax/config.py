@@ -41,8 +41,7 @@ class TableConfig:
     puck_mass_kg: float = 0.01
     puck_inertia_kgm2: Tuple[float, float, float] = (2.5e-6, 2.5e-6, 5e-6)
     # slide joints x, y: the reference model's (a 2 s time constant). 0.0 is the paper's
-    # "frictionless puck dynamics", an option: on tuning seeds it gains 17 points on [0.7, 0.9]
-    # m/s and costs the lateral launch 39 (experiments/fidelity/)
+    # "frictionless puck dynamics", an option (docs/model.md, experiments/fidelity/)
     puck_damping_Nspm: float = REFERENCE_PUCK_DAMPING_NSPM
     puck_yaw_damping_Nmsprad: float = 2e-6
     rim_solref: Tuple[float, float] = (0.0075, 0.1)  # (time constant s, damping ratio)
@@ -268,6 +267,10 @@ class ReservoirConfig:
     # before its first action (0: both start at rest, as the paper's per-episode reset reads)
     preroll_windows: int = 0
     scan_unroll: int = 20  # time steps per loop iteration on the accelerator (speed only, same result)
+
+    def window_steps(self, control_dt_s: float) -> int:
+        """Reservoir steps (of dt_ms) in one control step of control_dt_s seconds."""
+        return int(round(control_dt_s * 1000.0 / self.dt_ms))
 
     def validate(self) -> None:
         _check(self.n_neurons >= 1, f"reservoir.n_neurons must be >= 1, got {self.n_neurons}")

@@ -120,7 +120,7 @@ def estimated_bytes_per_device(run: RunConfig) -> int:
     window's input currents (T x N), in float32. XLA's temporaries come on top."""
     n = run.agent.reservoir.n_neurons
     k = run.agent.readout.trials_per_update
-    window = int(round(run.env.control_dt_s * 1000.0 / run.agent.reservoir.dt_ms))
+    window = run.agent.reservoir.window_steps(run.env.control_dt_s)
     per_lane = 4 * (n * 6 * run.agent.encoder.n_per_variable + k * (2 * 6 * n + window * n))
     n_devices = run.n_devices or jax.device_count()
     return per_lane * -(-len(run.conditions) * run.n_seeds // n_devices)

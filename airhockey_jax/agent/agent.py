@@ -37,7 +37,7 @@ class Agent:
 
     def __init__(self, cfg: AgentConfig, control_dt_s: float):
         self.cfg = cfg
-        self.n_window = int(round(control_dt_s * 1000.0 / cfg.reservoir.dt_ms))  # reservoir steps a control step
+        self.n_window = cfg.reservoir.window_steps(control_dt_s)
         self.n_inputs = N_OBS * cfg.encoder.n_per_variable
 
     def init_reservoir(self, key) -> res.ReservoirParams:
