@@ -209,6 +209,9 @@ def table_bounds_robot(table: TableConfig) -> Tuple[float, float, float, float]:
     return (cx - table.half_length_m, cx + table.half_length_m, -table.half_width_m, table.half_width_m)
 
 
+VELOCITY_SPANS = ("symmetric", "launch")
+
+
 @dataclasses.dataclass(frozen=True)
 class EncoderConfig:
     """Population encoder (paper Methods, Input layer; docs/facts.md §5).
@@ -218,6 +221,10 @@ class EncoderConfig:
     spacing. Positions use the table extents (robot frame). Velocities use [-v, v] with v the
     condition's maximum speed (the paper's adaptive precision), stationary_velocity_range_mps for
     a condition whose puck starts at rest, unless velocity_range_mps fixes it for all.
+    velocity_span "launch" instead spans each velocity component that the launch varies over
+    that component's launch range (heading -90 deg, speeds [a, b]: v_y cells over [-b, -a]); a
+    component the launch does not vary keeps [-v, v]. The paper says "adaptive-precision" and
+    names the network's "finite resolution"; it gives no range.
     """
 
     n_per_variable: int = 10
@@ -226,8 +233,10 @@ class EncoderConfig:
     phase: float = 0.5  # regular trains: spike k at (k + 1 - phase) / rate within each window
     velocity_range_mps: Optional[float] = None
     stationary_velocity_range_mps: float = 1.0
+    velocity_span: str = "symmetric"  # "symmetric": [-v, v]; "launch": the launch's range per component
 
     def validate(self) -> None:
+        _check(self.velocity_span in VELOCITY_SPANS, f"encoder.velocity_span must be one of {VELOCITY_SPANS}, got {self.velocity_span!r}")
         _check(self.n_per_variable >= 2, "encoder.n_per_variable must be >= 2")
         _check(0 < self.peak_rate_hz <= 1000.0, "encoder.peak_rate_hz must be in (0, 1000] (1 kHz steps)")
         _check(self.width_factor > 0, "encoder.width_factor must be positive")

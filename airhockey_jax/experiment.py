@@ -158,7 +158,8 @@ def readout_of(run: RunConfig, c: ConditionConfig) -> ReadoutConfig:
 
 def conditions_pytree(run: RunConfig) -> Condition:
     """All conditions stacked along a leading axis (for vmap)."""
-    conds = [Condition(task=task_of(run, c), encoder=enc.make_params(run.agent.encoder, run.env.table, c.speed_max_mps),
+    conds = [Condition(task=task_of(run, c), encoder=enc.make_params(run.agent.encoder, run.env.table, c.speed_max_mps,
+                                                           c.speed_min_mps, math.radians(c.heading_deg)),
                        rule=ro.rule_params(readout_of(run, c)))
              for c in run.conditions]
     return jax.tree.map(lambda *xs: jnp.stack(xs), *conds)

@@ -107,6 +107,7 @@ agent:
     phase: 0.5
     velocity_range_mps: null
     stationary_velocity_range_mps: 1.0
+    velocity_span: symmetric  # symmetric: [-v, v]; launch: v_y cells over the launch speed range (docs/model.md)
   reservoir:
     n_neurons: 1020
     fan_in: 8

@@ -1,12 +1,15 @@
 """Encoder rates and spike trains against hand-computed values."""
 
+import dataclasses
 import math
+
+import pytest
 
 import jax.numpy as jnp
 import numpy as np
 
 from airhockey_jax.agent import encoder as enc
-from airhockey_jax.config import EncoderConfig, TableConfig
+from airhockey_jax.config import ConfigError, EncoderConfig, TableConfig
 
 CFG = EncoderConfig()
 TABLE = TableConfig()
@@ -22,6 +25,19 @@ def test_ranges_follow_table_and_condition_speed():
     np.testing.assert_allclose(np.asarray(p.hi), [2.484, 0.519, 0.9, 0.9, 2.484, 0.519], atol=1e-6)
     # a stationary condition uses the fixed range of at-rest conditions
     np.testing.assert_allclose(np.asarray(_params(0.0).hi[2]), CFG.stationary_velocity_range_mps)
+
+
+def test_launch_span_covers_the_launch_component_only():
+    cfg = dataclasses.replace(CFG, velocity_span="launch")
+    p = enc.make_params(cfg, TABLE, 1.5, 0.7, math.radians(-90.0))
+    # v_y over the launch's [-1.5, -0.7]; v_x, which a lateral launch does not vary, keeps [-1.5, 1.5]
+    np.testing.assert_allclose(np.asarray(p.lo[2:4]), [-1.5, -1.5], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(p.hi[2:4]), [1.5, -0.7], atol=1e-6)
+    # a constant-speed launch varies no component: the symmetric ranges
+    q = enc.make_params(cfg, TABLE, 1.2, 1.2, math.radians(-90.0))
+    np.testing.assert_allclose(np.asarray(q.hi[2:4]), [1.2, 1.2], atol=1e-6)
+    with pytest.raises(ConfigError, match="velocity_span"):
+        dataclasses.replace(CFG, velocity_span="wide").validate()
 
 
 def test_rates_hand_computed():

@@ -11,6 +11,8 @@ each control window, generator j has emitted floor(rate_j t + phase) spikes by t
 
 from __future__ import annotations
 
+import math
+
 import chex
 import jax.numpy as jnp
 
@@ -25,15 +27,27 @@ class EncoderParams:
     hi: jnp.ndarray
 
 
-def make_params(cfg: EncoderConfig, table: TableConfig, speed_max_mps: float) -> EncoderParams:
-    """Ranges for (x_p, y_p, v_x, v_y, x_ee, y_ee): table extents and the condition's speeds."""
+def make_params(cfg: EncoderConfig, table: TableConfig, speed_max_mps: float, speed_min_mps: float = 0.0,
+                heading_rad: float = -math.pi / 2) -> EncoderParams:
+    """Ranges for (x_p, y_p, v_x, v_y, x_ee, y_ee): table extents and the condition's launch.
+
+    Velocities span [-v, v] (v: velocity_range_mps, else the maximum speed, else the stationary
+    range); under velocity_span "launch" a component the launch varies, speed in
+    [speed_min, speed_max] along heading_rad, spans that component's launch range instead.
+    """
     x_lo, x_hi, y_lo, y_hi = table_bounds_robot(table)
     if cfg.velocity_range_mps is not None:
         v = cfg.velocity_range_mps
     else:
         v = speed_max_mps if speed_max_mps > 0 else cfg.stationary_velocity_range_mps
-    lo = jnp.array([x_lo, y_lo, -v, -v, x_lo, y_lo], jnp.float32)
-    hi = jnp.array([x_hi, y_hi, v, v, x_hi, y_hi], jnp.float32)
+    v_lo, v_hi = [-v, -v], [v, v]
+    if cfg.velocity_span == "launch":
+        for i, u in enumerate((math.cos(heading_rad), math.sin(heading_rad))):
+            a, b = u * speed_min_mps, u * speed_max_mps
+            if abs(b - a) > 1e-6:  # m/s: the launch varies this component
+                v_lo[i], v_hi[i] = min(a, b), max(a, b)
+    lo = jnp.array([x_lo, y_lo, v_lo[0], v_lo[1], x_lo, y_lo], jnp.float32)
+    hi = jnp.array([x_hi, y_hi, v_hi[0], v_hi[1], x_hi, y_hi], jnp.float32)
     return EncoderParams(lo=lo, hi=hi)
 
 

@@ -25,6 +25,7 @@ neuron="agent.reservoir.feedback_threshold_pA=200.0 agent.reservoir.feedback_nor
 elastic="env.table.rim_solref=[0.0075,0.01] env.table.mallet_solref=[0.02,0.03]"  # a tenth of the reference's damping ratios
 preroll="agent.reservoir.preroll_windows=5"
 width="agent.encoder.width_factor=0.75"  # the predecessor's tuning width, in cell spacings
+span="agent.encoder.velocity_span=launch"  # the v_y cells over the condition's launch speeds
 declare -A probe=(
   [base]="$ref|$sgd"
   [frictionless]="$nofric|$sgd"
@@ -40,8 +41,9 @@ declare -A probe=(
   [paper_physics_adam]="$nofric $elastic agent.readout.optimizer=adam|$adam"
   [preroll]="$ref $preroll auto_reset=false|$sgd"  # the fixed schedule: auto-reset would pre-roll the next pair at every step
   [width_0.75]="$ref $width|$sgd"
+  [launch_span]="$ref $span|$sgd"
 )
-names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75)
+names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75 launch_span)
 run_probe() {
   local name=$1 spec=${probe[$1]}
   local variants=${spec#*|}
