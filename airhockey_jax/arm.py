@@ -27,6 +27,14 @@ def forward_kinematics(q: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:
     return jnp.stack([jnp.sum(lengths * jnp.cos(theta), -1), jnp.sum(lengths * jnp.sin(theta), -1)], -1)
 
 
+def joint_positions(q: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:
+    """Positions (..., 4, 2) of the base, the two distal joints and the mallet centre (robot frame)."""
+    theta = jnp.cumsum(q, axis=-1)
+    lengths = jnp.asarray(arm.link_lengths_m)
+    links = jnp.stack([lengths * jnp.cos(theta), lengths * jnp.sin(theta)], -1)  # (..., 3, 2)
+    return jnp.concatenate([jnp.zeros_like(links[..., :1, :]), jnp.cumsum(links, axis=-2)], axis=-2)
+
+
 def clip_to_workspace(p: jnp.ndarray, arm: ArmConfig) -> jnp.ndarray:
     """Radially clip a target (..., 2) into the IK annulus around the base (+x for the origin)."""
     r = jnp.sqrt(jnp.sum(p**2, -1, keepdims=True) + 1e-12)

@@ -202,8 +202,8 @@ def rollout(env: AirHockeyEnv, state: EnvState, policy, task: TaskParams | None 
     """Run `policy(obs, t) -> action` from `state` for one episode (jit-able, fixed length).
 
     Steps after the episode ended are frozen and masked. Returns a dict of per-step arrays:
-    obs (after the step), qpos_arm (joint angles), action, reward, done, success, valid (step
-    belongs to the episode), finite.
+    obs (after the step), qpos_arm and qvel_arm (joint angles and velocities), action, reward,
+    done, success, valid (step belongs to the episode), finite.
     """
     n_steps = env.cfg.max_steps if n_steps is None else n_steps
     obs0 = env.observation(state)
@@ -215,7 +215,7 @@ def rollout(env: AirHockeyEnv, state: EnvState, policy, task: TaskParams | None 
         keep = lambda new, old: jnp.where(ended, old, new)
         state2 = jax.tree.map(keep, state2, state)
         obs2 = keep(obs2, obs)
-        out = dict(obs=obs2, qpos_arm=state2.physics.qpos[:3], action=action, reward=jnp.where(ended, 0.0, reward), done=done & ~ended,
+        out = dict(obs=obs2, qpos_arm=state2.physics.qpos[:3], qvel_arm=state2.physics.qvel[:3], action=action, reward=jnp.where(ended, 0.0, reward), done=done & ~ended,
                    success=info["success"] & ~ended, valid=~ended, finite=info["finite"] | ended)
         return (obs2, state2, ended | done), out
 

@@ -22,6 +22,7 @@ from airhockey_jax import catalogue
 from airhockey_jax.catalogue import conf_dir, experiments
 from airhockey_jax.config import LANE_RULE_FIELDS, AgentConfig, ConfigError, EnvConfig, ReadoutConfig
 from airhockey_jax.env import make_task
+from airhockey_jax.logger import LOGGERS
 from airhockey_jax.train import Condition, TrainConfig
 
 
@@ -101,6 +102,7 @@ class RunConfig:
     # a rerun, a resume or a run that differs only in values (seed, condition values,
     # readout values) loads its programs instead of compiling them
     compilation_cache_dir: Optional[str] = "outputs/.jax_cache"
+    logger: str = "none"  # live curves per chunk: none, tensorboard or wandb (airhockey_jax.logger; results do not depend on it)
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()
 
@@ -121,6 +123,8 @@ class RunConfig:
         self.train_config().validate()
         if self.n_devices < 0:
             raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
+        if self.logger not in LOGGERS:
+            raise ConfigError(f"logger must be one of {sorted(LOGGERS)}, got {self.logger!r}")
         for name in ("n_seeds", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")

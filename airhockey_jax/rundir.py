@@ -29,7 +29,7 @@ LOCK, FINGERPRINT, COMPLETE, CHECKPOINTS = ".lock", "fingerprint.json", "COMPLET
 # files a run writes: a directory holding any of them without a fingerprint is another run's
 RESULT_FILES = ("episodes.csv", "summary.json", "config.yaml", "paper_comparison.md", CHECKPOINTS)
 # keys of the run config that do not change results (chunking, evaluation count, devices, cache)
-NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir")
+NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir", "logger")
 
 
 def result_config(run_dict: dict) -> dict:

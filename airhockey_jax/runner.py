@@ -17,6 +17,11 @@ from airhockey_jax.experiment import RunConfig, conditions_pytree
 from airhockey_jax.train import make_train
 
 
+# the per-step fields of the evaluation that the figures read, and those a replay may ask for
+EVAL_FIELDS = ("p_forward", "distance_m", "valid", "action", "success")
+TRAJECTORY_FIELDS = EVAL_FIELDS + ("obs", "qpos_arm", "pi", "filtered", "reward")
+
+
 class PhysicsError(RuntimeError):
     """The simulation produced non-finite values."""
 
@@ -76,21 +81,26 @@ class Runner:
                                   check_vma=False)
         self.run_chunk = jax.jit(chunk, donate_argnums=0)
 
-        def evaluate(state, cond, key):
+        def evaluate(weights, reservoir, cond, key, fields):
             keys = jax.random.split(key, run.eval_episodes)
-            summ, _, traj = jax.vmap(self.fns.episode, (None, None, None, 0))(state.weights, state.reservoir, cond, keys)
-            return summ, {k: traj[k] for k in ("p_forward", "distance_m", "valid", "action", "success")}
+            summ, _, traj = jax.vmap(self.fns.episode, (None, None, None, 0))(weights, reservoir, cond, keys)
+            return summ, {k: traj[k] for k in fields}
 
         # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
         # key is an argument, not a constant, so runs that differ only in seed share the program
         self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
 
         def evaluate_keyed(state, cond, key):
-            return jax.vmap(evaluate, (0, 0, None))(state, cond, key)
+            return jax.vmap(evaluate, (0, 0, 0, None, None))(state.weights, state.reservoir, cond, key, EVAL_FIELDS)
+
+        def evaluate_agents(weights, reservoir, cond, key):
+            return jax.vmap(evaluate, (0, 0, 0, None, None))(weights, reservoir, cond, key, TRAJECTORY_FIELDS)
 
         self.evaluate_keyed = jax.jit(evaluate_keyed)
         self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
         self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
+        # lanes given as (weights, reservoir, condition), with every per-step field a replay draws
+        self.evaluate_agents = jax.jit(evaluate_agents)
 
         def weights_finite(state):
             return jnp.isfinite(state.weights).all(axis=(-2, -1))

@@ -28,6 +28,7 @@ with contextlib.redirect_stdout(io.StringIO()):  # MJX prints a line for each op
     import mujoco.mjx  # noqa: F401
 
 from airhockey_jax import results, rundir
+from airhockey_jax.logger import NullLogger, chunk_scalars, make_logger
 from airhockey_jax.checkpoint import empty_metrics, restore_latest, to_saveable
 from airhockey_jax.config import ConfigError
 from airhockey_jax.experiment import RunConfig, build_run_config, compose, to_dict
@@ -69,18 +70,20 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
                 logfile.flush()
                 log(line)
 
-            return _execute(run, out_dir, say, runner or Runner(run), prior, lead)
+            live = make_logger(run, out_dir) if lead else NullLogger(run, out_dir)  # before anything compiles
+            try:
+                return _execute(run, out_dir, say, runner or Runner(run), prior, lead, live)
+            finally:
+                live.close()
     finally:
         if lock is not None:
             lock.release()
 
 
-def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Prior, lead: bool) -> dict:
+def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Prior, lead: bool, live) -> dict:
     import orbax.checkpoint as ocp
 
     assert runner.run == run
-    C, S = len(run.conditions), run.n_seeds
-    trials = run.agent.readout.trials_per_update
     metrics = empty_metrics(run)
 
     t0 = time.time()
@@ -111,34 +114,10 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
 
     t_run = time.time()
     chunks_left = (run.n_episodes - done) // run.chunk_episodes
+    live.text("physics_backend", run.env.mjx_impl)
     for i in range(chunks_left):
-        state, m = runner.run_chunk(state, runner.conditions)
-        m = runner.grid(m)  # (C, S, updates, trials)
-        nan = np.asarray(m["nan_step"]) >= 0
-        if nan.any():
-            c, s, u, k = np.argwhere(nan)[0]
-            raise PhysicsError(
-                f"non-finite physics state in condition {run.conditions[c].name!r}, seed {s}, episode "
-                f"{done + u * trials + k}, control step {int(m['nan_step'][c, s, u, k])}; nothing of this chunk "
-                f"was written (the last checkpoint is after {done} episodes)")
-        finite = runner.grid(runner.weights_finite(state))  # (C, S)
-        if not finite.all():
-            c, s = np.argwhere(~finite)[0]
-            raise LearningError(
-                f"the readout weights became non-finite in condition {run.conditions[c].name!r}, seed {s}, "
-                f"within episodes {done}-{done + run.chunk_episodes - 1} (learning rate too large?); nothing of "
-                f"this chunk was written (the last checkpoint is after {done} episodes)")
-        sl = slice(done, done + run.chunk_episodes)
-        for k in metrics:
-            metrics[k][:, :, sl] = np.asarray(m[k]).reshape(C, S, -1)
-        done += run.chunk_episodes
-        wall_s = wall_before + time.time() - t0
-        manager.save(done, args=ocp.args.StandardSave(
-            {"state": to_saveable(state, run), "metrics": {k: v[:, :, :done] for k, v in metrics.items()},
-             "wall_s": np.float64(wall_s)}))
-        rate = (time.time() - t_run) / (i + 1)
-        log(f"[{done:>6}/{run.n_episodes} episodes] success {metrics['success'][:, :, sl].mean():.2f} "
-            f"(last chunk, all lanes) | elapsed {_fmt(wall_s)} | remaining ~{_fmt(rate * (chunks_left - i - 1))}")
+        state, done = _chunk(run, runner, manager, state, metrics, done, i, chunks_left, t0, t_run, wall_before, log,
+                             live)
     manager.wait_until_finished()
     manager.close()
 
@@ -156,6 +135,47 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
                                 "wall_s": summary["wall_s"]})
     log(f"complete: results in {out_dir}")
     return summary
+
+
+def _chunk(run, runner, manager, state, metrics, done, i, chunks_left, t0, t_run, wall_before, log, live):
+    """Chunk i of the run: train, check, record into `metrics`, checkpoint, report. (state, episodes done)."""
+    import orbax.checkpoint as ocp
+
+    C, S = len(run.conditions), run.n_seeds
+    trials = run.agent.readout.trials_per_update
+    t_chunk = time.time()
+    weights_before = runner.grid(state.weights)
+    state, m = runner.run_chunk(state, runner.conditions)
+    m = runner.grid(m)  # (C, S, updates, trials)
+    nan = np.asarray(m["nan_step"]) >= 0
+    if nan.any():
+        c, s, u, k = np.argwhere(nan)[0]
+        raise PhysicsError(
+            f"non-finite physics state in condition {run.conditions[c].name!r}, seed {s}, episode "
+            f"{done + u * trials + k}, control step {int(m['nan_step'][c, s, u, k])}; nothing of this chunk "
+            f"was written (the last checkpoint is after {done} episodes)")
+    finite = runner.grid(runner.weights_finite(state))  # (C, S)
+    if not finite.all():
+        c, s = np.argwhere(~finite)[0]
+        raise LearningError(
+            f"the readout weights became non-finite in condition {run.conditions[c].name!r}, seed {s}, "
+            f"within episodes {done}-{done + run.chunk_episodes - 1} (learning rate too large?); nothing of "
+            f"this chunk was written (the last checkpoint is after {done} episodes)")
+    sl = slice(done, done + run.chunk_episodes)
+    for k in metrics:
+        metrics[k][:, :, sl] = np.asarray(m[k]).reshape(C, S, -1)
+    done += run.chunk_episodes
+    wall_s = wall_before + time.time() - t0
+    manager.save(done, args=ocp.args.StandardSave(
+        {"state": to_saveable(state, run), "metrics": {k: v[:, :, :done] for k, v in metrics.items()},
+         "wall_s": np.float64(wall_s)}))
+    rate = (time.time() - t_run) / (i + 1)
+    log(f"[{done:>6}/{run.n_episodes} episodes] success {metrics['success'][:, :, sl].mean():.2f} "
+        f"(last chunk, all lanes) | elapsed {_fmt(wall_s)} | remaining ~{_fmt(rate * (chunks_left - i - 1))}")
+    per_episode = {k: np.asarray(v).reshape(C, S, -1) for k, v in m.items()}
+    live.scalars(done, chunk_scalars([c.name for c in run.conditions], per_episode, weights_before,
+                                     runner.grid(state.weights), run.chunk_episodes // trials, time.time() - t_chunk))
+    return state, done
 
 
 def use_compilation_cache(run: RunConfig) -> None:

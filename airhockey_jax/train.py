@@ -86,6 +86,7 @@ class Tally:
     ret: jnp.ndarray  # the return, sum of Eq. 2's rewards
     length: jnp.ndarray  # int32 control steps
     nan_step: jnp.ndarray  # int32, the first control step with non-finite physics, or -1
+    p_forward_sum: jnp.ndarray  # sum of P(forward) over the trial's control steps (the live curves' mean policy)
 
 
 @chex.dataclass
@@ -142,7 +143,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         obs, env_state = env.reset(k_reset, condition.task)
         zeros_w = jnp.zeros_like(weights)
         tally = Tally(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
-                      nan_step=jnp.full((), -1, jnp.int32))
+                      nan_step=jnp.full((), -1, jnp.int32), p_forward_sum=jnp.zeros(()))
         window_keys = [jax.random.fold_in(k_steps, n_steps + i) for i in range(rcfg.preroll_windows)]
         carry = Trial(env=env_state, obs=obs, agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
                       trace=zeros_w, grad=zeros_w, e_sum=zeros_w, s_sum=jnp.zeros(rcfg.n_neurons),
@@ -164,13 +165,14 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         first_bad = live & ~info["finite"] & (tl.nan_step < 0)
         tally = Tally(success=tl.success | (info["success"] & live), ret=tl.ret + reward,
                       length=tl.length + live.astype(jnp.int32),
-                      nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl.nan_step))
+                      nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl.nan_step),
+                      p_forward_sum=tl.p_forward_sum + jnp.where(live, pi[1], 0.0))
         new = Trial(env=jax.tree.map(keep, env2, c.env), obs=keep(obs2, c.obs), agent=agent_state,
                     trace=trace, grad=c.grad + reward * trace, e_sum=c.e_sum + e,
                     s_sum=c.s_sum + jnp.where(live, s, 0.0), ended=c.ended | done, tally=tally)
         out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
                    action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
-                   obs=obs2)
+                   obs=obs2, qpos_arm=env2.physics.qpos[:3])
         return new, out
 
     def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key, greedy: bool = False):
@@ -216,7 +218,8 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             return Pair(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
 
         zeros = lambda dt: jnp.zeros((n_updates, k), dt)
-        metrics0 = Tally(success=zeros(bool), ret=zeros(jnp.float32), length=zeros(jnp.int32), nan_step=zeros(jnp.int32))
+        metrics0 = Tally(success=zeros(bool), ret=zeros(jnp.float32), length=zeros(jnp.int32), nan_step=zeros(jnp.int32),
+                         p_forward_sum=zeros(jnp.float32))
 
         def body(carry):
             st, pair, metrics, i = carry

@@ -1,7 +1,12 @@
-"""Figures of the model: the table's top view and the reservoir's activity.
+"""Figures of the model: the table's top view, the reservoir's activity, videos of an agent.
 
-    python -m airhockey_jax.viz --out experiments/table/topview.png
-    python -m airhockey_jax.viz --reservoir experiments/reservoir/activity.png
+    python -m airhockey_jax.viz table --out experiments/table/topview.png
+    python -m airhockey_jax.viz reservoir --out experiments/reservoir/activity.png
+    python -m airhockey_jax.viz video outputs/<run> --condition NAME --seed 0 --episodes 4 [--untrained]
+
+`video` replays a finished run's own evaluation episodes of one agent (its checkpoint, its
+evaluation keys) and draws them from the recorded trajectory with matplotlib: a GIF, and an MP4
+where imageio-ffmpeg is installed (`pip install -e '.[video]'`).
 
 A scripted policy switches to the forward primitive when the puck is due at the centre line
 within `--lead` seconds (the timing the agent must learn); one episode per start condition.
@@ -103,15 +108,163 @@ def reservoir_activity(path: str, lead_s: float, seed: int = 0):
     return stats
 
 
+def lane_trajectory(run_dir: str, condition=None, seed=None, untrained: bool = False, compilation_cache: bool = False):
+    """(run, condition name, seed index, evaluation summary, trajectory) of one lane of a finished
+    run: the run's own evaluation episodes (its keys), with the trained or the initial weights;
+    trajectory fields are (episodes, control steps, ...) host arrays."""
+    from airhockey_jax.export import lane_of
+    from airhockey_jax.report import load_run
+
+    run, runner, fresh, state, _ = load_run(run_dir, compilation_cache)
+    lane, name, seed = lane_of(run, condition, seed)
+    st = fresh if untrained else state
+    one = lambda tree: jax.tree.map(lambda x: x[lane:lane + 1], tree)
+    summ, traj = runner.evaluate_agents(one(st.weights), one(st.reservoir), one(runner.conditions), runner.eval_key)
+    return run, name, seed, jax.tree.map(lambda x: np.asarray(x)[0], summ), jax.tree.map(lambda x: np.asarray(x)[0], traj)
+
+
+def window_counts(filtered: np.ndarray, decay: float) -> np.ndarray:
+    """Spike counts per control window (T, N) from the filtered counts s_t = decay s_{t-1} + n_t."""
+    prev = np.concatenate([np.zeros_like(filtered[:1]), filtered[:-1]])
+    return np.maximum(np.rint(filtered - decay * prev), 0)
+
+
+def render_episodes(run, traj, episodes, title: str, raster_neurons: int = 64, dpi: int = 72):
+    """RGB frames (uint8, H x W x 3), one per control step of each episode: the table from above
+    with puck, mallet and arm, P(forward) and the action so far, and a raster of the spike
+    counts of `raster_neurons` reservoir neurons (an even sample) per 20 ms window."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.patches as mp
+    import matplotlib.pyplot as plt
+
+    from airhockey_jax import arm as arm_lib
+
+    cfg = run.env
+    decay = float(np.exp(-1.0 / run.agent.readout.filter_frames))
+    n = traj["filtered"].shape[-1]
+    sample = np.linspace(0, n - 1, min(raster_neurons, n)).astype(int)
+    T = traj["valid"].shape[1]
+    t_axis = np.arange(T) * cfg.control_dt_s
+    fig = plt.figure(figsize=(6.0, 6.0), dpi=dpi)  # 432 x 432 px at 72 dpi: whole MP4 macro blocks
+    grid = fig.add_gridspec(3, 1, height_ratios=[3.0, 1.0, 1.2], hspace=0.45)
+    ax, ax_p, ax_r = (fig.add_subplot(grid[i]) for i in range(3))
+    draw_table(ax, cfg)
+    ax.set(aspect="equal", xlim=(-0.1, 2.6), ylim=(-0.62, 0.62), xticks=[], yticks=[])
+    puck = ax.add_patch(mp.Circle((0, 0), cfg.table.puck_radius_m, fc="tab:red", ec="k", zorder=5))
+    mallet = ax.add_patch(mp.Circle((0, 0), cfg.table.mallet_radius_m, fc="tab:blue", ec="k", zorder=6))
+    (links,) = ax.plot([], [], "-o", color="0.25", lw=3, ms=4, zorder=4)
+    (trail,) = ax.plot([], [], "-", color="tab:red", lw=0.8, alpha=0.5)
+    label = ax.set_title("", fontsize=9)
+    (p_line,) = ax_p.plot([], [], color="tab:blue", lw=1.2, label="P(forward)")
+    (a_line,) = ax_p.step([], [], where="post", color="k", lw=0.8, label="action (1 = forward)")
+    ax_p.set(xlim=(0, t_axis[-1] + cfg.control_dt_s), ylim=(-0.05, 1.05), ylabel="policy")
+    ax_p.tick_params(labelsize=7)
+    ax_p.legend(fontsize=6, loc="upper right")
+    raster = ax_r.imshow(np.zeros((len(sample), T)), aspect="auto", cmap="Greys", vmin=0, vmax=3,
+                         interpolation="nearest", extent=(0, T * cfg.control_dt_s, len(sample), 0))
+    ax_r.set(xlabel="time in episode (s)", ylabel=f"{len(sample)} neurons")
+    ax_r.tick_params(labelsize=7)
+    frames = []
+    for e in episodes:
+        valid = traj["valid"][e]
+        joints = np.asarray(arm_lib.joint_positions(jnp.asarray(traj["qpos_arm"][e]), cfg.arm))
+        counts = window_counts(traj["filtered"][e], decay)[:, sample].T
+        hit = bool(traj["success"][e].any())
+        for t in np.flatnonzero(valid):
+            obs = traj["obs"][e, t]
+            puck.center, mallet.center = (obs[0], obs[1]), (obs[4], obs[5])
+            links.set_data(joints[t, :, 0], joints[t, :, 1])
+            trail.set_data(traj["obs"][e, : t + 1, 0], traj["obs"][e, : t + 1, 1])
+            act = "forward" if traj["action"][e, t] else "home"
+            outcome = (" - success" if hit else " - miss") if t == np.flatnonzero(valid)[-1] else ""
+            label.set_text(f"{title}, episode {e}: t = {t_axis[t]:.2f} s, {act}{outcome}")
+            p_line.set_data(t_axis[: t + 1], traj["p_forward"][e, : t + 1])
+            a_line.set_data(t_axis[: t + 1], traj["action"][e, : t + 1])
+            shown = np.where(np.arange(T)[None, :] <= t, counts, 0)
+            raster.set_data(shown)
+            fig.canvas.draw()
+            frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    plt.close(fig)
+    return frames
+
+
+def write_video(run_dir: str, out: str | None = None, condition=None, seed=None, episodes: int = 4,
+                untrained: bool = False, fps: float = 25.0, raster_neurons: int = 64, log=print,
+                compilation_cache: bool = False) -> list:
+    """GIF (and MP4 where imageio-ffmpeg is installed) of a run's evaluation episodes of one lane;
+    returns the written paths. fps 25 plays the 50 Hz control steps at half speed."""
+    from airhockey_jax.config import ConfigError
+
+    if episodes < 1:
+        raise ConfigError(f"episodes must be >= 1, got {episodes}")
+    if fps <= 0:
+        raise ConfigError(f"fps must be positive, got {fps}")
+    run, name, seed, summ, traj = lane_trajectory(run_dir, condition, seed, untrained, compilation_cache)
+    if episodes > run.eval_episodes:
+        raise ConfigError(f"the run has {run.eval_episodes} evaluation episode(s) per lane; asked for {episodes}")
+    title = f"{name}, seed {seed}, {'untrained' if untrained else 'trained'}"
+    frames = render_episodes(run, traj, range(episodes), title, raster_neurons)
+    base = out or os.path.join(run_dir, "videos", f"{name}_seed{seed}{'_untrained' if untrained else ''}")
+    base = base[:-4] if base.endswith((".gif", ".mp4")) else base
+    os.makedirs(os.path.dirname(os.path.abspath(base)), exist_ok=True)
+    from PIL import Image
+
+    images = [Image.fromarray(f) for f in frames]
+    tmp = f"{base}.tmp{os.getpid()}.gif"
+    images[0].save(tmp, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0, optimize=True)
+    os.replace(tmp, base + ".gif")
+    paths = [base + ".gif"]
+    try:
+        import imageio.v2 as imageio
+
+        tmp = f"{base}.tmp{os.getpid()}.mp4"
+        imageio.mimwrite(tmp, frames, fps=fps, macro_block_size=8)
+        os.replace(tmp, base + ".mp4")
+        paths.append(base + ".mp4")
+    except ImportError:
+        log("no MP4: it needs imageio and imageio-ffmpeg (pip install -e '.[video]'); wrote the GIF only")
+    log(f"wrote {', '.join(paths)}: {len(frames)} frames, success {summ['success'][:episodes].mean():.2f} "
+        f"over {episodes} episode(s)")
+    return paths
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="experiments/table/topview.png")
-    ap.add_argument("--lead", type=float, default=0.36)
-    ap.add_argument("--reservoir", default=None, help="write the reservoir-activity figure here instead")
+    sub = ap.add_subparsers(dest="figure", required=True)
+    p_table = sub.add_parser("table", help="scripted episodes on the table, from above (PNG)")
+    p_table.add_argument("--out", default="experiments/table/topview.png")
+    p_table.add_argument("--lead", type=float, default=0.36)
+    p_res = sub.add_parser("reservoir", help="the reservoir's activity on scripted episodes (PNG)")
+    p_res.add_argument("--out", default="experiments/reservoir/activity.png")
+    p_res.add_argument("--lead", type=float, default=0.36)
+    p_vid = sub.add_parser("video", help="evaluation episodes of one agent of a finished run (GIF, MP4)")
+    p_vid.add_argument("run_dir")
+    p_vid.add_argument("--condition", help="default: the run's first condition")
+    p_vid.add_argument("--seed", type=int, help="seed index in the run (default 0)")
+    p_vid.add_argument("--episodes", type=int, default=4)
+    p_vid.add_argument("--untrained", action="store_true", help="the agent's initial readout instead of the trained one")
+    p_vid.add_argument("--fps", type=float, default=25.0, help="frames per second (the control runs at 50)")
+    p_vid.add_argument("--out", help="output path without extension (default RUN_DIR/videos/<condition>_seed<i>)")
     args = ap.parse_args(argv)
-    if args.reservoir:
-        reservoir_activity(args.reservoir, args.lead)
+    if args.figure == "video":
+        from airhockey_jax.config import ConfigError
+
+        try:
+            write_video(args.run_dir, args.out, args.condition, args.seed, args.episodes, args.untrained, args.fps,
+                        compilation_cache=True)
+        except ConfigError as e:
+            ap.error(str(e))
         return
+    if args.figure == "reservoir":
+        reservoir_activity(args.out, args.lead)
+        return
+    top_view(args.out, args.lead)
+
+
+def top_view(path: str, lead_s: float):
+    """Scripted episodes from four starts on the table, from above."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -121,7 +274,7 @@ def main(argv=None):
     env = AirHockeyEnv(cfg)
     starts = [("stationary", (1.0, 0.0), (0.0, 0.0))] + [
         (f"lateral {v:.1f} m/s", (1.0, 0.45), (0.0, -v)) for v in (1.0, 1.2, 1.5)]
-    run = jax.jit(lambda s: rollout(env, s, scripted_policy(args.lead)))
+    run = jax.jit(lambda s: rollout(env, s, scripted_policy(lead_s)))
     fig, ax = plt.subplots(figsize=(9, 4.8))
     draw_table(ax, cfg)
     colors = plt.cm.viridis(np.linspace(0, 0.85, len(starts)))
@@ -136,14 +289,14 @@ def main(argv=None):
         ax.plot(*obs[0, :2], "o", color=col, ms=5)
     ax.plot([], [], "k--", lw=1.2, label="mallet (same colour)")
     ax.set(aspect="equal", xlabel="x, robot frame (m)", ylabel="y (m)", xlim=(0.0, 2.6), ylim=(-0.62, 0.62),
-           title=f"Scripted episodes: forward when the puck is due within {args.lead:.2f} s")
+           title=f"Scripted episodes: forward when the puck is due within {lead_s:.2f} s")
     ax.plot(0, 0, "ks", ms=6)
     ax.text(0.02, 0.03, "robot base", fontsize=7)
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    fig.savefig(args.out, dpi=130)
-    print(f"wrote {args.out}")
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=130)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

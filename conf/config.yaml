@@ -39,6 +39,7 @@ distributed:
   num_processes: null
   process_id: null
 compilation_cache_dir: outputs/.jax_cache  # JAX's persistent compilation cache (null: off): reruns skip compiling
+logger: none  # live curves per chunk: none, tensorboard (RUN_DIR/tensorboard) or wandb
 env:
   table:
     half_length_m: 0.974

@@ -62,39 +62,61 @@ def test_replan_is_continuous(env_cfg):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-4)
 
 
-def _episodes(env, task, policy, keys):
-    def one(key):
+TIMED, HOME, RANDOM, STROKES = range(4)
+
+
+def _policy(obs, t, mode, lead_s):
+    """The scripted policies as data, so one compiled program runs them all: forward once the
+    puck is due at the centre line within lead_s (TIMED), always home, a random switch every
+    step, or full strokes (25 steps forward, 25 home, ...)."""
+    timed = scripted_policy(lead_s)(obs, t).astype(bool)
+    rand = jax.random.bernoulli(jax.random.fold_in(jax.random.key(7), t))
+    strokes = (t // 25) % 2 == 0
+    return jnp.select([mode == TIMED, mode == HOME, mode == RANDOM], [timed, False, rand], strokes).astype(jnp.int32)
+
+
+def _scripted(env, lanes):
+    """Episodes of `lanes`, a list of (task, mode, key) run as one vmapped program per env."""
+    tasks = jax.tree.map(lambda *x: jnp.stack(x), *[task for task, _, _ in lanes])
+    modes = jnp.array([m for _, m, _ in lanes])
+    keys = jnp.stack([k for _, _, k in lanes])
+
+    def one(task, mode, key):
         _, state = env.reset(key, task)
-        return rollout(env, state, policy, task)
+        return rollout(env, state, lambda o, t: _policy(o, t, mode, 0.36), task)
 
-    return jax.jit(jax.vmap(one))(keys)
+    return jax.device_get(jax.jit(jax.vmap(one))(tasks, modes, keys))
 
 
-_timed_forward = scripted_policy  # forward once the puck is due at the centre line within lead_s
+def _lanes(traj, sl):
+    return jax.tree.map(lambda x: x[sl], traj)
 
 
 @pytest.fixture(scope="module")
-def moving_runs(env, env_cfg):
-    """Lateral launches at 1.0..1.5 m/s: timed forward, always home, random switching."""
-    task = make_task(env_cfg, x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
-    keys = jax.random.split(jax.random.key(3), 6)
-    timed = _episodes(env, task, _timed_forward(0.36), keys)
-    home = _episodes(env, task, lambda o, t: jnp.int32(0), keys)
-    rand = _episodes(env, task, lambda o, t: jax.random.bernoulli(jax.random.fold_in(jax.random.key(7), t)).astype(jnp.int32), keys)
-    return jax.device_get((timed, home, rand))
+def scripted(env, env_cfg):
+    """One program: lateral launches at 1.0..1.5 m/s under timed forward, always home and random
+    switching (6 each), the stationary puck under timed forward (2), and full strokes with the
+    puck at rest off their path (1)."""
+    moving = make_task(env_cfg, x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
+    keys = list(jax.random.split(jax.random.key(3), 6))
+    lanes = ([(moving, m, k) for m in (TIMED, HOME, RANDOM) for k in keys]
+             + [(make_task(env_cfg, x_m=1.0), TIMED, k) for k in jax.random.split(jax.random.key(0), 2)]
+             + [(make_task(env_cfg, x_m=1.0, y_m=0.3), STROKES, jax.random.key(1))])
+    traj = _scripted(env, lanes)
+    return {"timed": _lanes(traj, slice(0, 6)), "home": _lanes(traj, slice(6, 12)), "random": _lanes(traj, slice(12, 18)),
+            "stationary": _lanes(traj, slice(18, 20)), "strokes": _lanes(traj, slice(20, 21))}
 
 
-def test_scripted_policy_hits_moving_puck_and_home_never(moving_runs):
-    timed, home, _ = moving_runs
+def test_scripted_policy_hits_moving_puck_and_home_never(scripted):
+    timed, home = scripted["timed"], scripted["home"]
     assert np.asarray(timed["success"]).any(-1).all()
     assert not np.asarray(home["success"]).any()
     # an always-home episode runs to the time limit with the step penalty only
     assert np.asarray(home["valid"]).all()
 
 
-def test_scripted_policy_hits_stationary_puck(env, env_cfg):
-    task = make_task(env_cfg, x_m=1.0)
-    runs = jax.device_get(_episodes(env, task, _timed_forward(0.36), jax.random.split(jax.random.key(0), 2)))
+def test_scripted_policy_hits_stationary_puck(scripted):
+    runs = scripted["stationary"]
     success = np.asarray(runs["success"])
     assert success.any(-1).all()
     step = int(np.argmax(success[0]))
@@ -103,60 +125,50 @@ def test_scripted_policy_hits_stationary_puck(env, env_cfg):
     assert not runs["valid"][0, step + 1:].any()
 
 
-def test_mjx_linesearch_cap_leaves_the_episodes_unchanged(env, env_cfg, moving_runs):
+def test_mjx_linesearch_cap_leaves_the_episodes_unchanged(env, env_cfg, scripted):
     """The default MJX linesearch cap of 1 iteration (speed only) gives the episodes of the
     model's cap of 4: timed strokes that hit the moving puck, mallet contact included."""
-    import dataclasses
-
     assert env_cfg.table.mjx_ls_iterations == 1 and env.physics.mjx_model.opt.ls_iterations == 1
     cfg4 = dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, mjx_ls_iterations=4))
     env4 = AirHockeyEnv(cfg4)
     assert env4.physics.mjx_model.opt.ls_iterations == 4
     task = make_task(env_cfg, x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
-    timed4 = jax.device_get(_episodes(env4, task, _timed_forward(0.36), jax.random.split(jax.random.key(3), 6)))
-    timed = moving_runs[0]
+    timed4 = _scripted(env4, [(task, TIMED, k) for k in jax.random.split(jax.random.key(3), 6)])
+    timed = scripted["timed"]
     assert np.asarray(timed["success"]).any(-1).all()
     np.testing.assert_array_equal(timed4["valid"], timed["valid"])
     np.testing.assert_array_equal(timed4["success"], timed["success"])
     np.testing.assert_allclose(timed4["obs"], timed["obs"], atol=1e-4)
 
 
-def _full_strokes_qd(env):
-    """Joint angles and velocities over two full home <-> forward strokes from rest."""
-    _, state = env.reset_to(jnp.array([1.0, 0.3]), jnp.zeros(2))
-    actions = jnp.array(([1] * 25 + [0] * 25) * 2, jnp.int32)
-
-    def body(s, a):
-        s = env.step(s, a)[1]
-        return s, (s.physics.qpos[:3], s.physics.qvel[:3])
-
-    q, qd = jax.jit(lambda s: jax.lax.scan(body, s, actions))(state)[1]
-    return np.asarray(q), np.asarray(qd)
+def _stroke_joints(traj):
+    """Joint angles and velocities over the first two full home <-> forward strokes."""
+    assert traj["valid"][0, :100].all()  # the puck, at rest off the strokes' path, never ends it
+    return traj["qpos_arm"][0, :100], traj["qvel_arm"][0, :100]
 
 
-def test_joint_limits_hold_under_both_primitives(env, env_cfg, moving_runs):
-    timed, home, rand = moving_runs
+def test_joint_limits_hold_under_both_primitives(env_cfg, scripted):
     lim = np.asarray(env_cfg.arm.joint_range_rad)
-    q, qd = _full_strokes_qd(env)
+    q, qd = _stroke_joints(scripted["strokes"])
     assert np.all(np.abs(q) < lim)
     # the calibrated 0.7 s strokes exceed joint 2's reference velocity limit by about 21 %
     # (docs/model.md, "Primitives"); joints 1 and 3 stay within 5 %; the overshoot stays bounded
     ratio = np.abs(qd).max(0) / np.asarray(env_cfg.arm.joint_velocity_limit_radps)
     assert env_cfg.primitives.forward_duration_s == 0.7
     assert ratio[0] < 1.05 and ratio[2] < 1.05 and 1.1 < ratio[1] < 1.3, ratio
-    for run in (timed, home, rand):  # timed switching, always home, random switching every step
+    for name in ("timed", "home", "random"):  # timed switching, always home, random switching every step
+        run = scripted[name]
         assert np.all(np.abs(run["qpos_arm"]) < lim)
         assert np.isfinite(run["obs"]).all()
 
 
 def test_085s_primitives_respect_joint_velocity_limits(env_cfg):
     """The conservative option: 0.85 s strokes stay within the reference's limits (+5 % tracking)."""
-    import dataclasses
-
     from airhockey_jax.config import PrimitiveConfig
 
     slow = dataclasses.replace(env_cfg, primitives=PrimitiveConfig(home_duration_s=0.85, forward_duration_s=0.85))
-    _, qd = _full_strokes_qd(AirHockeyEnv(slow))
+    traj = _scripted(AirHockeyEnv(slow), [(make_task(slow, x_m=1.0, y_m=0.3), STROKES, jax.random.key(1))])
+    _, qd = _stroke_joints(traj)
     assert np.all(np.abs(qd) < 1.05 * np.asarray(slow.arm.joint_velocity_limit_radps))
 
 

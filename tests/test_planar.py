@@ -106,20 +106,18 @@ def test_planar_env_runs_the_jax_backends_episodes(env, env_cfg):
 
 def test_planar_kernels_compute_the_xla_ops_results(env_cfg):
     """The Pallas kernels (run in Pallas's interpreter on the CPU) give the elementwise XLA
-    path's results: one kernel a substep under one and two nested vmaps (folded into one lane
-    axis) to 4 ulp (XLA compiles the solver's loops differently inside the interpreter's
-    grid loop; the corner states, in contact with two rims, differ most), and one kernel a
-    control step bit for bit over 12 control steps of 4 launches."""
+    path's results: one kernel a substep to 4 ulp (XLA compiles the solver's loops differently
+    inside the interpreter's grid loop; the corner states, in contact with two rims, differ
+    most), and one kernel a control step bit for bit over 12 control steps of 4 launches.
+    Nested vmaps fold into the kernel's lane axis as test_lanes checks for any lane function."""
     m = make_model(env_cfg)
     pm = planar.PlanarModel.from_mj_model(m, env_cfg.table.mjx_ls_iterations)
     q, qd, warm, ctrl = (jnp.asarray(a, jnp.float32) for a in _states(m, n_each=2))
     ref = jax.jit(jax.vmap(lambda *a: planar.step(pm, *a)))(q, qd, warm, ctrl)
     kernel = planar.kernel_step(pm, interpret=True)
     flat = jax.jit(jax.vmap(kernel))(q, qd, warm, ctrl)
-    nested = jax.jit(jax.vmap(jax.vmap(kernel)))(*(a.reshape((2, -1) + a.shape[1:]) for a in (q, qd, warm, ctrl)))
-    for r, f, n in zip(ref, flat, nested):
+    for r, f in zip(ref, flat):
         np.testing.assert_array_max_ulp(f, r, maxulp=4)
-        np.testing.assert_array_equal(n.reshape(r.shape), f)
 
     xy = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
     v = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])

@@ -10,11 +10,11 @@ import time
 
 import jax
 import pytest
-from test_train import BACKEND_COMPILE, tiny_run
+from tiny import BACKEND_COMPILE, tiny_run
 
 from airhockey_jax import rundir, sweep
 from airhockey_jax.config import ConfigError, ReadoutConfig
-from airhockey_jax.runner import LearningError, Runner
+from airhockey_jax.runner import LearningError
 from airhockey_jax.sweep import execute
 
 

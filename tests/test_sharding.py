@@ -11,7 +11,7 @@ SCRIPT = textwrap.dedent(
     """
     import sys, jax
     sys.path.insert(0, {tests!r})
-    from test_train import tiny_run
+    from tiny import tiny_run
     from airhockey_jax.runner import Runner
     from airhockey_jax.sweep import execute
     import dataclasses

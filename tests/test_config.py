@@ -1,0 +1,120 @@
+"""Configuration: bad values rejected before compiling, the YAML tree, experiments, the CLI."""
+
+import dataclasses
+import os
+import subprocess
+import sys
+import tempfile
+
+import jax
+import pytest
+import yaml
+
+import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
+from airhockey_jax.config import ConfigError, EnvConfig
+from airhockey_jax.experiment import RunConfig, build_run_config, readout_of, to_dict
+
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.mark.parametrize(
+    "patch, match",
+    [
+        ({"n_seeds": -1}, "n_seeds"),
+        ({"n_episodes": 5}, "multiple"),
+        ({"agent": {"reservoir": {"n_neuron": 10}}}, r"unknown config key\(s\) \['agent\.reservoir\.n_neuron'\]"),
+        ({"agent": {"readout": {"learning_rate": float("inf")}}}, "agent.readout.learning_rate must be a finite"),
+        ({"conditions": [{"name": "c", "heading_deg": float("nan")}]}, r"conditions\[0\]\.heading_deg must be a finite"),
+        ({"conditions": [{"name": "c", "speed_max_mps": float("inf")}]}, "speed_max_mps must be a finite"),
+        ({"compilation_cache_dir": __file__}, "is a file, not a directory"),
+        ({"agent": {"readout": {"learning_rate": "fast"}}}, "learning_rate must be a number"),
+        ({"agent": {"readout": {"optimizer": "rmsprop"}}}, "optimizer"),
+        ({"conditions": [{"name": "bad", "speed_min_mps": 2.0, "speed_max_mps": 1.0}]}, "min > max"),
+        ({"conditions": [{"name": "off", "x_m": 2.6}]}, "outside the table"),
+        ({"env": {"time_limit_s": -1.0}}, "time_limit_s"),
+        ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),
+        ({"env": {"table": {"cone": "conical"}}}, "cone must be 'elliptic' or 'pyramidal'"),
+        ({"env": {"table": {"cone": "pyramidal"}}}, "pyramidal cone needs rim_friction <= 10"),
+        ({"env": {"mjx_impl": "cuda"}}, "mjx_impl must be 'auto', 'jax', 'warp', 'planar' or 'kinematic'"),
+        ({"env": {"mjx_impl": "warp", "warp_max_lanes": 0}}, "warp_max_lanes must be >= 1"),
+        ({"env": {"mjx_impl": "planar", "planar_kernel": "triton"}}, "planar_kernel must be"),
+        ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
+        ({"readout_variants": [{"name": "a"}, {"name": "a"}]}, "unique"),
+        ({"readout_variants": [{"name": "x@y"}]}, "without '@'"),
+        ({"readout_variants": [{"name": "v", "readout": {"mean_direction_damping": 1.5}}]},
+         r"condition 'stationary@v': readout.mean_direction_damping must be in \[0, 1\)"),
+        ({"readout_variants": [{"name": "v", "readout": {"learning_rat": 1.0}}]}, "unknown config key"),
+        ({"conditions": [{"name": "c", "readout": {"warmup_updates": -3}}]}, "condition 'c': readout.warmup_updates"),
+    ],
+)
+def test_bad_configs_rejected(patch, match):
+    base = to_dict(RunConfig())
+
+    def merge(d, p):
+        for k, v in p.items():
+            d[k] = merge(d[k], v) if isinstance(v, dict) and isinstance(d.get(k), dict) else v
+        return d
+
+    with pytest.raises(ConfigError, match=match):
+        build_run_config(merge(base, patch))
+
+
+def test_config_yaml_mirrors_the_dataclasses():
+    with open(os.path.join(ROOT, "conf", "config.yaml")) as f:
+        data = yaml.safe_load(f)
+    data.pop("defaults")  # Hydra's directives, not part of the run's configuration
+    defaults = RunConfig()
+    assert data["env"]["mjx_impl"] == defaults.env.mjx_impl == "auto"
+    # the run records its machine's physics choice and the cache directory as an absolute path
+    assert to_dict(build_run_config(data)) == to_dict(dataclasses.replace(defaults, env=defaults.env.resolve(
+        jax.default_backend()), compilation_cache_dir=os.path.abspath(defaults.compilation_cache_dir)))
+
+
+def test_auto_physics_is_planar_on_a_gpu_and_mjx_elsewhere():
+    auto = EnvConfig()
+    gpu, cpu = auto.resolve("gpu"), auto.resolve("cpu")
+    assert (gpu.mjx_impl, gpu.planar_kernel) == ("planar", "control_step")
+    assert (cpu.mjx_impl, cpu.planar_kernel) == ("jax", "xla")
+    explicit = dataclasses.replace(auto, mjx_impl="planar", planar_kernel="substep")
+    assert explicit.resolve("gpu") == explicit.resolve("cpu") == explicit
+    # the sweep's run config (and so its config.yaml) names the choice made for this machine
+    assert build_run_config(to_dict(RunConfig())).env == auto.resolve(jax.default_backend())
+
+
+@pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",
+                                  "paper_readouts", "tuning_readouts", "cone_check"])
+def test_experiments_compose_and_validate(name):
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=os.path.join(ROOT, "conf"), version_base=None):
+        cfg = compose(config_name="config", overrides=[f"+experiment={name}"])
+    run = build_run_config(OmegaConf.to_container(cfg, resolve=False))
+    assert run.name == name
+    if name == "tuning_readouts":  # calibration: never the reported seeds (seed 0, fold-ins 0-9)
+        assert run.seed != 0 and run.n_seeds == 16 and len(run.conditions) == 16
+        assert {readout_of(run, c) for c in run.conditions if c.name.endswith("@eq1")} == {RunConfig().agent.readout}
+    elif name == "cone_check":  # calibration on tuning seeds; the cone comes from the command line
+        assert run.seed != 0 and run.env.table.cone == "elliptic" and len(run.conditions) == 2
+    elif name != "smoke":
+        assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
+        assert len(run.conditions) == {"paper_readouts": 24}.get(name, 8 if name.startswith("paper") else 4)
+        damped = name == "paper_damped"  # the one experiment that departs from Eq. 1 for every lane
+        assert run.agent.readout.mean_direction_damping == (0.98 if damped else 0.0)
+        assert run.agent.readout.learning_rate == (5e-6 if damped else RunConfig().agent.readout.learning_rate)
+    if name == "paper_readouts":  # Eq. 1, paper_damped's rule and it with a 10-update warm-up, side by side
+        rules = {c.name.split("@")[1]: readout_of(run, c) for c in run.conditions}
+        assert rules["eq1"] == RunConfig().agent.readout
+        assert rules["damped"].mean_direction_damping == 0.98 and rules["damped"].learning_rate == 5e-6
+        assert rules["damped_warmup10"] == dataclasses.replace(rules["damped"], warmup_updates=10)
+
+
+def test_cli_rejects_unknown_experiment_and_bad_values():
+    cmd = [sys.executable, "-m", "airhockey_jax.sweep"]
+    bad = subprocess.run(cmd + ["+experiment=nope"], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode != 0 and "experiment" in bad.stderr and "nope" in bad.stderr
+    never = os.path.join(tempfile.mkdtemp(), "never")
+    neg = subprocess.run(cmd + ["n_seeds=-2", f"hydra.run.dir={never}"], capture_output=True, text=True, cwd=ROOT)
+    assert neg.returncode == 2 and "n_seeds must be >= 1" in neg.stderr
+    assert not os.path.exists(never)  # a rejected config creates nothing

@@ -1,0 +1,213 @@
+"""The trainer's batching: lanes against separate runs, the two schedules, resume, reports, NaN."""
+
+import dataclasses
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from airhockey_jax.agent import encoder as enc, readout as ro, reservoir as res
+from airhockey_jax.config import REFERENCE_PUCK_DAMPING_NSPM, ConfigError, EnvConfig, TableConfig
+from airhockey_jax.experiment import ConditionConfig, ReadoutOverrides, ReadoutVariant, conditions_pytree
+from airhockey_jax.env import AirHockeyEnv
+from airhockey_jax.runner import PhysicsError, Runner
+from airhockey_jax.sweep import execute
+from airhockey_jax.train import make_train
+from tiny import BACKEND_COMPILE, LATERAL, _cond, _with_baseline, tiny_run
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    run = tiny_run()
+    fns = make_train(run.train_config())
+    conds = conditions_pytree(run)
+    return run, fns, conds
+
+
+def test_readout_variants_are_lanes_equal_to_their_own_runs():
+    """A run with readout variants gives each variant's lanes the results of a run with that
+    variant's settings as the run's own agent.readout (the rule is per lane, not per program)."""
+    alt = ReadoutOverrides(learning_rate=3e-3, mean_direction_damping=0.9, warmup_updates=2, baseline_rate=0.5)
+    both = tiny_run(conditions=(LATERAL,), readout_variants=(ReadoutVariant("base"), ReadoutVariant("alt", alt)))
+    assert [c.name for c in both.conditions] == ["lateral@base", "lateral@alt"]
+    readout = dataclasses.replace(both.agent.readout, **{k: v for k, v in dataclasses.asdict(alt).items()})
+    alone = tiny_run(conditions=(LATERAL,), agent=dataclasses.replace(both.agent, readout=readout))
+
+    def go(run):
+        r = Runner(run)
+        st, m = r.run_chunk(r.init(r.keys, r.conditions), r.conditions)
+        return r.grid({"weights": st.weights, "baseline": st.baseline}), r.grid(m)
+
+    (sb, mb), (sa, ma) = go(both), go(alone)
+    for k in ("success", "length"):
+        np.testing.assert_array_equal(mb[k][1], ma[k][0], err_msg=k)
+    np.testing.assert_allclose(mb["ret"][1], ma["ret"][0], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(sb["weights"][1], sa["weights"][0], rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(sb["baseline"][1], sa["baseline"][0], rtol=1e-5, atol=1e-6)
+    assert np.abs(sb["weights"][1] - sb["weights"][0]).max() > 1e-4  # the variants do differ
+    np.testing.assert_array_equal(sb["baseline"][0], 0.0)  # and the base variant has no baseline
+
+
+def test_auto_reset_gives_the_fixed_schedule_results():
+    """Streaming updates (a seed's next pair starts when its trials end) vs one scan per update."""
+    # pucks launched past the success line at random speeds: trials end at different steps
+    away = ConditionConfig(name="away", x_m=1.0, y_m=0.0, speed_min_mps=0.8, speed_max_mps=2.0, heading_deg=0.0)
+    run = _with_baseline(tiny_run(conditions=(away,)))
+    fns, fixed = make_train(run.train_config()), make_train(dataclasses.replace(run.train_config(), auto_reset=False))
+    assert run.train_config().auto_reset
+    cond = _cond(conditions_pytree(run), 0)
+    s0 = jax.vmap(fns.init, (0, None))(jax.random.split(jax.random.key(3), 2), cond)
+    go = lambda f: jax.jit(jax.vmap(lambda s: f.run(s, cond, 3)))(s0)
+    (sa, ma), (sb, mb) = go(fns), go(fixed)
+    lengths = np.asarray(mb["length"])
+    assert lengths.min() < run.env.max_steps, "some trial must end before the time limit"
+    assert (lengths[..., 0] != lengths[..., 1]).any(), "trials of a pair must differ in length"
+    for k in ("success", "length", "nan_step"):
+        np.testing.assert_array_equal(np.asarray(ma[k]), np.asarray(mb[k]), err_msg=k)
+    np.testing.assert_allclose(np.asarray(ma["ret"]), np.asarray(mb["ret"]), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(sa.weights), np.asarray(sb.weights), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(sa.baseline), np.asarray(sb.baseline), rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(sa.updates_done), [3, 3])
+
+
+def test_vmapped_trainer_equals_separate_runs(tiny):
+    run, fns, conds = tiny
+    cond = _cond(conds, 1)
+    keys = jax.random.split(jax.random.key(0), 2)
+    train = jax.jit(fns.train)
+    st_b, m_b = jax.jit(jax.vmap(fns.train, (0, None)))(keys, cond)
+    for i in range(2):
+        st, m = train(keys[i], cond)
+        for k in ("success", "length"):
+            np.testing.assert_array_equal(np.asarray(m[k]), np.asarray(m_b[k][i]))
+        np.testing.assert_allclose(np.asarray(m["ret"]), np.asarray(m_b["ret"][i]), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(st.weights), np.asarray(st_b.weights[i]), rtol=1e-5, atol=1e-6)
+
+
+class _Interrupt(Exception):
+    pass
+
+
+def test_resume_after_interruption_equals_uninterrupted(tmp_path):
+    run = _with_baseline(tiny_run())  # the baseline is learned state: it must be checkpointed too
+    runner = Runner(run)  # compiled once, shared by the three executions
+    # the sweep's programs that XLA compiles, by name: the first execution compiles all three,
+    # the second and third reuse them (the restored state has the fresh state's types and layout)
+    compiled = []  # (program name, compile seconds)
+    programs = lambda: sorted(p for p in ("init_lane", "train_chunk", "evaluate_keyed")
+                              if any(p in f for f, _ in compiled))
+    listener = lambda event, secs, fun_name="", **kw: compiled.append((fun_name, secs)) if event == BACKEND_COMPILE else None
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        a = tmp_path / "a"
+        summary_a = execute(run, str(a), log=lambda s: None, runner=runner)
+        assert programs() == ["evaluate_keyed", "init_lane", "train_chunk"]
+        # the startup time it reports covers the compiles, which all finish before the first chunk
+        assert max(secs for _, secs in compiled) <= summary_a["startup_s"] <= summary_a["wall_s"]
+        assert json.loads((a / "summary.json").read_text())["startup_s"] == summary_a["startup_s"]
+        compiled.clear()
+
+        b = tmp_path / "b"
+
+        def interrupt(msg):
+            if msg.startswith("["):  # the progress line printed after the first chunk's checkpoint
+                raise _Interrupt
+
+        with pytest.raises(_Interrupt):
+            execute(run, str(b), log=interrupt, runner=runner)
+        assert not (b / "episodes.csv").exists()
+        logs = []
+        summary_b = execute(run, str(b), log=logs.append, runner=runner)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert any("resumed" in line for line in logs)
+    assert programs() == []
+    assert (a / "episodes.csv").read_text() == (b / "episodes.csv").read_text()
+    assert summary_a["conditions"] == summary_b["conditions"]
+    # the results table is complete and tidy
+    rows = (a / "episodes.csv").read_text().strip().splitlines()
+    assert rows[0] == "condition,seed,episode,success,return,length"
+    assert len(rows) == 1 + 2 * 2 * 4
+    # a different configuration in the same directory is refused, not mixed, and leaves the
+    # finished run's files as they were
+    config_b = (b / "config.yaml").read_text()
+    with pytest.raises(ConfigError, match="different configuration"):
+        execute(dataclasses.replace(run, seed=1), str(b), log=lambda s: None)
+    assert (b / "config.yaml").read_text() == config_b
+
+
+def test_runs_differing_only_in_values_share_their_programs():
+    """JAX's persistent compilation cache (`compilation_cache_dir`) keys on the lowered program:
+    two runs that differ in seed and in condition and readout values must lower the sweep's
+    programs (init, training chunk, evaluation) to the same text, so the second loads them."""
+    def lowered(run):
+        r = Runner(run)
+        state = r.init(r.keys, r.conditions)
+        return [r.init.lower(r.keys, r.conditions).as_text(), r.run_chunk.lower(state, r.conditions).as_text(),
+                r.evaluate_keyed.lower(state, r.conditions, r.eval_key).as_text()]
+
+    other = (ConditionConfig(name="other", x_m=0.9, y_m=0.2, speed_min_mps=0.5, speed_max_mps=0.8,
+                             readout=ReadoutOverrides(learning_rate=3e-4)), LATERAL)
+    a, b = lowered(tiny_run()), lowered(tiny_run(seed=7, conditions=other))
+    assert [x == y for x, y in zip(a, b)] == [True, True, True]
+
+
+def test_report_of_a_subset_reproduces_the_runs_own_results(tmp_path):
+    """The per-experiment report restores the last checkpoint and picks its conditions' lanes:
+    its statistics and per-episode rows are the run's own for those conditions."""
+    import gzip
+
+    from airhockey_jax.report import report
+
+    damped = ReadoutVariant("damped", ReadoutOverrides(mean_direction_damping=0.5))
+    run = tiny_run(readout_variants=(ReadoutVariant("eq1"), damped))
+    summary = execute(run, str(tmp_path / "run"), log=lambda s: None)
+    out = tmp_path / "rep"
+    sub = report(str(tmp_path / "run"), ["lateral"], str(out), "sub", profile_episodes=2, log=lambda s: None,
+                 variant="damped")
+    assert list(sub["conditions"]) == ["lateral"]  # reported under the plain name
+    assert sub["conditions"]["lateral"] == summary["conditions"]["lateral@damped"]
+    assert sub["evaluation"]["lateral"] == summary["evaluation"]["lateral@damped"]
+    assert sub["readout"]["lateral"]["mean_direction_damping"] == 0.5
+    rows = (tmp_path / "run" / "episodes.csv").read_text().strip().splitlines()
+    mine = gzip.open(out / "episodes.csv.gz", "rt").read().strip().splitlines()
+    assert mine == [rows[0]] + [r.replace("lateral@damped,", "lateral,") for r in rows[1:]
+                                if r.startswith("lateral@damped,")]
+    prof = json.loads((out / "speed_profile.json").read_text())
+    assert prof[0]["condition"] == "lateral" and sum(b["episodes"] for b in prof[0]["bins"]) == 2 * run.n_seeds
+    with pytest.raises(ConfigError, match="no condition"):
+        report(str(tmp_path / "run"), ["nope"], str(out), "sub", log=lambda s: None)
+    with pytest.raises(ConfigError, match="no condition"):
+        report(str(tmp_path / "run"), ["lateral"], str(out), "sub", log=lambda s: None, variant="nope")
+
+
+def test_nan_blow_up_is_reported_and_not_written(tmp_path):
+    # a 1e-12 kg puck with the reference damping is explicitly unstable at 1 ms: it must blow up
+    # (in MJX as in the stand-in physics, whose puck damping is explicit too)
+    run = tiny_run(env=EnvConfig(time_limit_s=0.6, mjx_impl="kinematic",
+                                 table=TableConfig(puck_mass_kg=1e-12, puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM)),
+                   conditions=(LATERAL,))
+    with pytest.raises(PhysicsError, match=r"condition 'lateral', seed \d+, episode \d+, control step \d+"):
+        execute(run, str(tmp_path), log=lambda s: None)
+    assert not (tmp_path / "episodes.csv").exists() and not (tmp_path / "summary.json").exists()
+
+
+def test_preroll_runs_the_reservoir_on_the_first_observation_before_the_first_action(tiny):
+    """`reservoir.preroll_windows = k`: the step-0 filtered counts are those after k + 1 windows
+    of the first observation, from rest (k = 0: the first window alone)."""
+    run, _, conds = tiny
+    cond = _cond(conds, 1)
+    reservoir_cfg = dataclasses.replace(run.agent.reservoir, preroll_windows=2)
+    fns = make_train(dataclasses.replace(run.train_config(), agent=dataclasses.replace(run.agent, reservoir=reservoir_cfg)))
+    state = fns.init(jax.random.key(5), cond)
+    _, _, traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
+    obs0, _ = AirHockeyEnv(run.env).reset(jax.random.split(jax.random.key(9))[0], cond.task)  # as `episode` resets
+    spikes = enc.encode(obs0, cond.encoder, run.agent.encoder, 20, 1e-3)
+    neurons, s = res.init_state(reservoir_cfg), jnp.zeros(reservoir_cfg.n_neurons)
+    for _ in range(3):
+        neurons, counts = res.run_window(neurons, spikes, state.reservoir, reservoir_cfg)
+        s = ro.filter_counts(s, counts, run.agent.readout)
+    assert float(s.sum()) > 0
+    np.testing.assert_allclose(np.asarray(traj["filtered"][0]), np.asarray(s), rtol=1e-6)
