@@ -42,8 +42,9 @@ declare -A probe=(
   [preroll]="$ref $preroll auto_reset=false|$sgd"  # the fixed schedule: auto-reset would pre-roll the next pair at every step
   [width_0.75]="$ref $width|$sgd"
   [launch_span]="$ref $span|$sgd"
+  [candidates_adam]="$ref $elastic $width agent.readout.optimizer=adam|$adam"  # the three full-scale candidates together
 )
-names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75 launch_span)
+names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75 launch_span candidates_adam)
 run_probe() {
   local name=$1 spec=${probe[$1]}
   local variants=${spec#*|}
