@@ -161,6 +161,55 @@ def bench_python_loop(lanes: int, n_steps: int, cfg: EnvConfig, time_cap_s: floa
     return done_steps / (time.perf_counter() - t0), False
 
 
+class NumpyAgent:
+    """`Agent.observe` in NumPy (float64), the baseline's agent: the encoder's regular spike
+    trains (`encoder.rates_hz`, `spike_trains`), the reservoir's `neuron_step` (noise off) over
+    one control window, and the readout's filter s <- exp(-1 / F) s + counts. `params` is one
+    reservoir (`reservoir.ReservoirParams`, host arrays); lo and hi the encoder's ranges (6,).
+    tests/test_reservoir.py checks it against the JAX agent on the same observations."""
+
+    def __init__(self, ecfg, rcfg, ocfg, params, lo, hi, control_dt_s: float):
+        self.ecfg, self.rcfg = ecfg, rcfg
+        self.p = jax.tree.map(lambda x: np.asarray(x, np.float64), params)
+        self.lo, self.hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+        n = ecfg.n_per_variable
+        self.centres = self.lo[:, None] + (self.hi - self.lo)[:, None] * np.linspace(0, 1, n)[None]
+        self.sigma = ecfg.width_factor * (self.hi - self.lo) / (n - 1)
+        self.window = rcfg.window_steps(control_dt_s)
+        self.decay = np.exp(-1.0 / ocfg.filter_frames)
+        self.dsyn, self.dahp = np.exp(-rcfg.dt_ms / self.p.tau_syn_ms), np.exp(-rcfg.dt_ms / self.p.tau_ahp_ms)
+        self.reset()
+
+    def reset(self):
+        n = self.p.w_in_pA.shape[0]
+        self.i_mem = np.full(n, self.rcfg.reset_pA)
+        self.i_syn, self.i_ahp, self.ref_left, self.filtered = (np.zeros(n) for _ in range(4))
+
+    def observe(self, obs) -> np.ndarray:
+        """One control window on obs (6,): the window's spike counts (N,); updates `filtered`."""
+        e, r, p = self.ecfg, self.rcfg, self.p
+        x = np.clip(np.asarray(obs, np.float64), self.lo, self.hi)
+        rates = (e.peak_rate_hz * np.exp(-((x[:, None] - self.centres) ** 2) / (2 * self.sigma[:, None] ** 2))).ravel()
+        cum = np.floor(rates[None] * (np.arange(self.window + 1)[:, None] * r.dt_ms * 1e-3) + e.phase)
+        spikes_in = cum[1:] - cum[:-1]
+        counts = np.zeros_like(self.i_mem)
+        for k in range(self.window):
+            self.i_syn = self.i_syn * self.dsyn + p.w_in_pA @ spikes_in[k]
+            drive = p.gain_ratio * np.maximum(self.i_syn + r.dc_pA - self.i_ahp, 0)
+            i_mem = self.i_mem
+            fb = r.feedback_gain * i_mem / (1 + np.exp(-(i_mem - r.feedback_threshold_pA) / r.feedback_norm_pA))
+            i_mem = np.maximum(i_mem + r.dt_ms / p.tau_mem_ms * (-i_mem + drive + fb), 0)
+            active = self.ref_left <= 0
+            i_mem = np.where(active, i_mem, r.reset_pA)
+            spk = active & (i_mem >= p.threshold_pA)
+            self.i_mem = np.where(spk, r.reset_pA, i_mem)
+            self.ref_left = np.where(spk, p.refractory_ms, self.ref_left - r.dt_ms)
+            self.i_ahp = self.i_ahp * self.dahp + r.ahp_jump_pA * spk
+            counts += spk
+        self.filtered = self.decay * self.filtered + counts
+        return counts
+
+
 def _numpy_agent_worker(args):
     """One process of the baseline: full agent in NumPy + plain MuJoCo, lanes in turn, time-capped."""
     n_neurons, time_cap_s, seed = args
@@ -173,21 +222,14 @@ def _numpy_agent_worker(args):
     cfg, ecfg, rcfg, ocfg = EnvConfig(), EncoderConfig(), ReservoirConfig(n_neurons=n_neurons), ReadoutConfig()
     arm = cfg.arm
     p = jax.device_get(res.init_params(jax.random.key(seed), rcfg, N_OBS * ecfg.n_per_variable))
-    w_in, tau_m, tau_s, tau_a = p.w_in_pA, p.tau_mem_ms, p.tau_syn_ms, p.tau_ahp_ms
-    gain, thr, refr = p.gain_ratio, p.threshold_pA, p.refractory_ms
-    dsyn, dahp = np.exp(-1.0 / tau_s), np.exp(-1.0 / tau_a)
     m = make_model(cfg)
     rng = np.random.default_rng(seed)
     w = rng.normal(0, ocfg.init_std, (n_neurons, 2))
-    # the encoder's ranges and tuning (encoder.make_params, rates_hz) for the bench's launches
+    # the encoder's ranges (encoder.make_params) for the bench's launches
     x_lo, x_hi, y_lo, y_hi = table_bounds_robot(cfg.table)
     v = BENCH_SPEED_MAX_MPS
-    lo, hi = np.array([x_lo, y_lo, -v, -v, x_lo, y_lo]), np.array([x_hi, y_hi, v, v, x_hi, y_hi])
-    n = ecfg.n_per_variable
-    centres = lo[:, None] + (hi - lo)[:, None] * np.linspace(0, 1, n)[None]
-    sigma = ecfg.width_factor * (hi - lo) / (n - 1)
-    window = rcfg.window_steps(cfg.control_dt_s)
-    decay = np.exp(-1.0 / ocfg.filter_frames)
+    agent = NumpyAgent(ecfg, rcfg, ocfg, p, [x_lo, y_lo, -v, -v, x_lo, y_lo], [x_hi, y_hi, v, v, x_hi, y_hi],
+                       cfg.control_dt_s)
     base = np.array([ROBOT_BASE_WORLD_X_M, 0.0])  # robot frame = world - base
     q_home = _ik_np(np.array(cfg.primitives.home_xy_m), arm)
     steps, t0 = 0, time.perf_counter()
@@ -196,28 +238,12 @@ def _numpy_agent_worker(args):
         d.qpos[:3] = q_home
         d.qpos[3:5] = np.array([1.0, 0.45]) + base
         d.qvel[4] = -1.2
-        i_mem, i_syn, i_ahp, ref_left = (np.zeros(n_neurons) for _ in range(4))
-        s_f, trace, grad, qdf = np.zeros(n_neurons), np.zeros((n_neurons, 2)), np.zeros((n_neurons, 2)), np.zeros(3)
+        agent.reset()
+        trace, grad, qdf = np.zeros((n_neurons, 2)), np.zeros((n_neurons, 2)), np.zeros(3)
         for _ in range(cfg.max_steps):
             obs = np.concatenate([d.qpos[3:5] - base, d.qvel[3:5], cfg.primitives.home_xy_m])
-            x = np.clip(obs, lo, hi)
-            rates = (ecfg.peak_rate_hz * np.exp(-((x[:, None] - centres) ** 2) / (2 * sigma[:, None] ** 2))).ravel()
-            cum = np.floor(rates[None] * (np.arange(window + 1)[:, None] * rcfg.dt_ms * 1e-3) + ecfg.phase)
-            spikes_in = cum[1:] - cum[:-1]
-            counts = np.zeros(n_neurons)
-            for k in range(window):
-                i_syn = i_syn * dsyn + w_in @ spikes_in[k]
-                drive = gain * np.maximum(i_syn - i_ahp, 0)
-                fb = rcfg.feedback_gain * i_mem / (1 + np.exp(-(i_mem - rcfg.feedback_threshold_pA) / rcfg.feedback_norm_pA))
-                i_mem = np.maximum(i_mem + (-i_mem + drive + fb) / tau_m, 0)
-                active = ref_left <= 0
-                i_mem = np.where(active, i_mem, 0.0)
-                spk = active & (i_mem >= thr)
-                i_mem = np.where(spk, 0.0, i_mem)
-                ref_left = np.where(spk, refr, ref_left - 1)
-                i_ahp = i_ahp * dahp + rcfg.ahp_jump_pA * spk
-                counts += spk
-            s_f = decay * s_f + counts
+            agent.observe(obs)
+            s_f = agent.filtered
             z = s_f @ w
             pi = np.exp(z - z.max())
             pi /= pi.sum()

@@ -93,3 +93,32 @@ def test_partition_connectivity_splits_fan_in_connections_over_distinct_inputs()
     assert n_inputs.min() >= 2 and 3.3 < n_inputs.mean() < 3.9
     np.testing.assert_array_equal((dist > 0).sum(1), 8)
     assert 19.0 < dist.sum(1).mean() < 21.0
+
+
+def test_numpy_baseline_agent_is_the_jax_agent():
+    """The speed baseline's NumPy agent (bench.NumpyAgent) computes the JAX agent's windows: the
+    same spike counts and filtered counts on the same observations (float64 against float32:
+    a count may differ where the membrane lands on the threshold)."""
+    from airhockey_jax.agent import encoder as enc
+    from airhockey_jax.agent.agent import Agent
+    from airhockey_jax.bench import NumpyAgent
+    from airhockey_jax.config import AgentConfig, TableConfig
+
+    cfg = AgentConfig(reservoir=ReservoirConfig(n_neurons=48, scan_unroll=1))
+    agent = Agent(cfg, 0.02)
+    params = agent.init_reservoir(jax.random.key(3))
+    eparams = enc.make_params(cfg.encoder, TableConfig(), 1.5, 1.0)
+    t = np.linspace(0.0, 0.5, 25)[:, None]
+    obs = np.concatenate([1.0 + 0 * t, 0.45 - 1.2 * t, 0 * t, -1.2 + 0 * t, 0.7 + 0.5 * t, 0 * t], 1).astype(np.float32)
+    observe = lambda st, o: agent.observe(st, o, params, eparams)
+    _, counts = jax.jit(lambda o: jax.lax.scan(observe, agent.reset(o[0], params, eparams), o))(jnp.asarray(obs))
+    numpy_agent = NumpyAgent(cfg.encoder, cfg.reservoir, cfg.readout, jax.device_get(params), eparams.lo, eparams.hi, 0.02)
+    mine = np.stack([numpy_agent.observe(o) for o in obs])
+    counts = np.asarray(counts)
+    assert counts.mean() > 0.5  # the reservoir is driven
+    assert (mine == counts).mean() >= 0.99
+    decay = np.exp(-1.0 / cfg.readout.filter_frames)
+    filtered = 0.0
+    for c in counts:
+        filtered = decay * filtered + c
+    np.testing.assert_allclose(numpy_agent.filtered, filtered, atol=2.0)
