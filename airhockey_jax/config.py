@@ -244,6 +244,9 @@ class EncoderConfig:
         _check(self.velocity_range_mps is None or self.velocity_range_mps > 0, "encoder.velocity_range_mps must be positive")
 
 
+RESERVOIR_MODELS = ("adex", "none")
+
+
 @dataclasses.dataclass(frozen=True)
 class ReservoirConfig:
     """DYNAP-SE-like AdEx reservoir (docs/facts.md §5). Currents in pA, times in ms."""
@@ -276,6 +279,10 @@ class ReservoirConfig:
     # before its first action (0: both start at rest, as the paper's per-episode reset reads)
     preroll_windows: int = 0
     scan_unroll: int = 20  # time steps per loop iteration on the accelerator (speed only, same result)
+    # "adex": the DYNAP-SE reservoir above. "none": no reservoir, the readout reads the encoder's
+    # spike trains (their window counts) directly, the "does the reservoir matter?" baseline;
+    # n_neurons must then be the encoder's 6 x n_per_variable
+    model: str = "adex"
 
     def window_steps(self, control_dt_s: float) -> int:
         """Reservoir steps (of dt_ms) in one control step of control_dt_s seconds."""
@@ -294,6 +301,7 @@ class ReservoirConfig:
         _check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
         _check(self.scan_unroll >= 1, "reservoir.scan_unroll must be >= 1")
         _check(self.preroll_windows >= 0, f"reservoir.preroll_windows must be >= 0, got {self.preroll_windows}")
+        _check(self.model in RESERVOIR_MODELS, f"reservoir.model must be one of {RESERVOIR_MODELS}, got {self.model!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -346,3 +354,6 @@ class AgentConfig:
         self.encoder.validate()
         self.reservoir.validate()
         self.readout.validate()
+        n_inputs = N_OBS * self.encoder.n_per_variable
+        _check(self.reservoir.model != "none" or self.reservoir.n_neurons == n_inputs,
+               f"reservoir.model=none reads the encoder's {n_inputs} spike trains: set reservoir.n_neurons={n_inputs}")

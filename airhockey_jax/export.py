@@ -166,6 +166,8 @@ def to_nir(agent: ExportedAgent):
         raise ConfigError("the NIR export needs nir: pip install -e '.[nir]'") from None
     run, p = agent.run, jax.tree.map(np.asarray, agent.reservoir)
     rcfg, ocfg = run.agent.reservoir, run.agent.readout
+    if rcfg.model != "adex":
+        raise ConfigError(f"the NIR export writes the AdEx reservoir; this agent's reservoir.model is {rcfg.model!r}")
     n, n_in = p.w_in_pA.shape
     tau_syn_s, tau_mem_s = p.tau_syn_ms * 1e-3, p.tau_mem_ms * 1e-3
     dropped = {"tau_ahp_s": p.tau_ahp_ms * 1e-3, "ahp_jump_pA": rcfg.ahp_jump_pA, "feedback_gain": rcfg.feedback_gain,

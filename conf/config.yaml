@@ -131,6 +131,7 @@ agent:
     mismatch_cv: 0.2
     noise_pA: 0.0
     scan_unroll: 20
+    model: adex  # adex: the DYNAP-SE reservoir; none: the readout reads the encoder's 60 spike trains (n_neurons: 60)
     preroll_windows: 0  # windows the reservoir and filter run on the first observation before the first action
   readout:
     n_actions: 2

@@ -122,3 +122,29 @@ def test_numpy_baseline_agent_is_the_jax_agent():
     for c in counts:
         filtered = decay * filtered + c
     np.testing.assert_allclose(numpy_agent.filtered, filtered, atol=2.0)
+
+
+def test_no_reservoir_baseline_reads_the_encoders_counts():
+    """`reservoir.model=none`: the readout's input is the encoder's own window counts."""
+    import pytest
+
+    from airhockey_jax.agent import encoder as enc
+    from airhockey_jax.agent.agent import Agent
+    from airhockey_jax.config import AgentConfig, ConfigError, TableConfig
+
+    cfg = AgentConfig(reservoir=ReservoirConfig(n_neurons=60, model="none"))
+    cfg.validate()
+    agent = Agent(cfg, 0.02)
+    params = agent.init_reservoir(jax.random.key(0))
+    eparams = enc.make_params(cfg.encoder, TableConfig(), 1.5)
+    obs = jnp.array([1.0, 0.3, 0.0, -1.2, 0.7, 0.0])
+    state = agent.reset(obs, params, eparams)
+    state, counts = agent.observe(state, obs, params, eparams)
+    expected = np.asarray(enc.encode(obs, eparams, cfg.encoder, 20, 1e-3)).sum(0)
+    np.testing.assert_array_equal(np.asarray(counts), expected)
+    assert expected.sum() > 0
+    state, _ = agent.observe(state, obs, params, eparams)
+    decay = np.exp(-1.0 / cfg.readout.filter_frames)
+    np.testing.assert_allclose(np.asarray(state.filtered), (1 + decay) * expected, rtol=1e-6)
+    with pytest.raises(ConfigError, match="n_neurons=60"):
+        AgentConfig(reservoir=ReservoirConfig(n_neurons=100, model="none")).validate()

@@ -24,6 +24,16 @@ from airhockey_jax.agent import reservoir as res
 from airhockey_jax.config import N_OBS, AgentConfig
 
 
+def encoder_counts(state: res.NeuronState, in_spikes, params: res.ReservoirParams, cfg, key=None):
+    """`reservoir.model=none`: no reservoir; the window's counts are the encoder's own (n_inputs,)."""
+    del params, cfg, key
+    return state, in_spikes.sum(0)
+
+
+# reservoir.model -> the window function (state, in_spikes (T, n_inputs), params, cfg, key) -> (state, counts)
+WINDOWS = {"adex": res.run_window, "none": encoder_counts}
+
+
 @chex.dataclass
 class AgentState:
     """What the agent carries from one control step to the next."""
@@ -39,6 +49,7 @@ class Agent:
         self.cfg = cfg
         self.n_window = cfg.reservoir.window_steps(control_dt_s)
         self.n_inputs = N_OBS * cfg.encoder.n_per_variable
+        self.window = WINDOWS[cfg.reservoir.model]
 
     def init_reservoir(self, key) -> res.ReservoirParams:
         """A reservoir: its neurons' mismatched parameters and fixed random input synapses."""
@@ -52,7 +63,7 @@ class Agent:
         """One window of the reservoir on `obs`: (state with the new filtered counts, spike counts (N,));
         `key` draws the reservoir's noise."""
         spikes = enc.encode(obs, encoder, self.cfg.encoder, self.n_window, self.cfg.reservoir.dt_ms * 1e-3)
-        neurons, counts = res.run_window(state.neurons, spikes, reservoir, self.cfg.reservoir, key)
+        neurons, counts = self.window(state.neurons, spikes, reservoir, self.cfg.reservoir, key)
         return AgentState(neurons=neurons, filtered=ro.filter_counts(state.filtered, counts, self.cfg.readout)), counts
 
     def reset(self, obs, reservoir: res.ReservoirParams, encoder: enc.EncoderParams, window_keys=()) -> AgentState:
