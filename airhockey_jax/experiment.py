@@ -18,6 +18,8 @@ import jax.numpy as jnp
 
 from airhockey_jax.agent import encoder as enc
 from airhockey_jax.agent import readout as ro
+from airhockey_jax.agent import sensor as sensor_lib
+from airhockey_jax.agent.sensor import SensorConfig
 from airhockey_jax import catalogue
 from airhockey_jax.catalogue import conf_dir, experiments
 from airhockey_jax.config import LANE_RULE_FIELDS, AgentConfig, ConfigError, EnvConfig, ReadoutConfig
@@ -67,6 +69,12 @@ class ConditionConfig:
     heading_deg: float = -90.0  # launch direction, 0 = +x (away from the robot), -90 = toward -y
     panel: str = ""  # Fig. 2c panel this condition is drawn in ("" = the run's name)
     readout: ReadoutOverrides = ReadoutOverrides()
+    # the observation model (agent/sensor.py): Gaussian noise on the puck's observed position (m)
+    # and velocity (m/s), and the observation's delay in control steps; 0: the paper's exact,
+    # immediate observations
+    sensor_position_noise_m: float = 0.0
+    sensor_velocity_noise_mps: float = 0.0
+    sensor_delay_steps: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,7 +125,11 @@ class RunConfig:
             object.__setattr__(self, "readout_variants", ())
 
     def train_config(self) -> TrainConfig:
-        return TrainConfig(env=self.env, agent=self.agent, n_episodes=self.n_episodes, auto_reset=self.auto_reset)
+        sensor = SensorConfig(max_delay_steps=max((c.sensor_delay_steps for c in self.conditions), default=0),
+                              noisy=any(c.sensor_position_noise_m > 0 or c.sensor_velocity_noise_mps > 0
+                                        for c in self.conditions))
+        return TrainConfig(env=self.env, agent=self.agent, n_episodes=self.n_episodes, auto_reset=self.auto_reset,
+                           sensor=sensor)
 
     def validate(self) -> None:
         self.train_config().validate()
@@ -140,6 +152,10 @@ class RunConfig:
         for c in self.conditions:
             task_of(self, c)
             readout_of(self, c)
+            if min(c.sensor_position_noise_m, c.sensor_velocity_noise_mps, c.sensor_delay_steps) < 0:
+                raise ConfigError(f"condition {c.name!r}: sensor noise and delay must be >= 0, got "
+                                  f"{c.sensor_position_noise_m} m, {c.sensor_velocity_noise_mps} m/s, "
+                                  f"{c.sensor_delay_steps} steps")
 
 
 def task_of(run: RunConfig, c: ConditionConfig):
@@ -164,7 +180,9 @@ def conditions_pytree(run: RunConfig) -> Condition:
     """All conditions stacked along a leading axis (for vmap)."""
     conds = [Condition(task=task_of(run, c), encoder=enc.make_params(run.agent.encoder, run.env.table, c.speed_max_mps,
                                                            c.speed_min_mps, math.radians(c.heading_deg)),
-                       rule=ro.rule_params(readout_of(run, c)))
+                       rule=ro.rule_params(readout_of(run, c)),
+                       sensor=sensor_lib.make_params(c.sensor_position_noise_m, c.sensor_velocity_noise_mps,
+                                                     c.sensor_delay_steps))
              for c in run.conditions]
     return jax.tree.map(lambda *xs: jnp.stack(xs), *conds)
 

@@ -33,7 +33,9 @@ import optax
 from airhockey_jax.agent import encoder as enc
 from airhockey_jax.agent import readout as ro
 from airhockey_jax.agent import reservoir as res
+from airhockey_jax.agent import sensor as sensor_lib
 from airhockey_jax.agent.agent import Agent, AgentState
+from airhockey_jax.agent.sensor import SensorConfig
 from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig
 from airhockey_jax.env import AirHockeyEnv, EnvState, TaskParams
 
@@ -44,6 +46,7 @@ class TrainConfig:
     agent: AgentConfig = AgentConfig()
     n_episodes: int = 100
     auto_reset: bool = True  # start a seed's next update as soon as its trials end (speed only)
+    sensor: SensorConfig = SensorConfig()  # static part of the conditions' observation model
 
     def validate(self) -> None:
         self.env.validate()
@@ -66,6 +69,7 @@ class Condition:
     task: TaskParams
     encoder: enc.EncoderParams
     rule: ro.RuleParams
+    sensor: sensor_lib.SensorParams
 
 
 @chex.dataclass
@@ -94,7 +98,8 @@ class Trial:
     """The carry of one trial from control step to control step."""
 
     env: EnvState
-    obs: jnp.ndarray  # (6,)
+    obs: jnp.ndarray  # (6,) the table's observation after the last step
+    history: jnp.ndarray  # (max_delay + 1, 6) the sensor's last observations (agent/sensor.py)
     agent: AgentState
     trace: jnp.ndarray  # (N, 2) eligibility trace, sum_t' gamma^(t - t') e^t'
     grad: jnp.ndarray  # (N, 2) Eq. 1's G so far, sum_t r^t trace^t
@@ -145,15 +150,19 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         tally = Tally(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
                       nan_step=jnp.full((), -1, jnp.int32), p_forward_sum=jnp.zeros(()))
         window_keys = [jax.random.fold_in(k_steps, n_steps + i) for i in range(rcfg.preroll_windows)]
-        carry = Trial(env=env_state, obs=obs, agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
+        carry = Trial(env=env_state, obs=obs, history=sensor_lib.reset(obs, cfg.sensor),
+                      agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
                       trace=zeros_w, grad=zeros_w, e_sum=zeros_w, s_sum=jnp.zeros(rcfg.n_neurons),
                       ended=jnp.zeros((), bool), tally=tally)
         return carry, k_steps
 
     def step(c: Trial, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition, greedy=False):
         """Control step t of a trial: (carry, per-step outputs); frozen once the trial ended."""
-        agent_state, pi, action = agent.act(c.agent, c.obs, weights, reservoir, condition.encoder,
-                                            jax.random.fold_in(k_steps, t), greedy)
+        k_step = jax.random.fold_in(k_steps, t)
+        history, seen = c.history, c.obs
+        if cfg.sensor.enabled:  # static: a run without noisy or delayed conditions has no sensor model
+            history, seen = sensor_lib.observe(c.history, c.obs, condition.sensor, jax.random.fold_in(k_step, 1), cfg.sensor)
+        agent_state, pi, action = agent.act(c.agent, seen, weights, reservoir, condition.encoder, k_step, greedy)
         s = agent_state.filtered
         obs2, env2, reward, done, info = env.step(c.env, action, condition.task)
         live = ~c.ended
@@ -167,12 +176,13 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                       length=tl.length + live.astype(jnp.int32),
                       nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl.nan_step),
                       p_forward_sum=tl.p_forward_sum + jnp.where(live, pi[1], 0.0))
-        new = Trial(env=jax.tree.map(keep, env2, c.env), obs=keep(obs2, c.obs), agent=agent_state,
+        new = Trial(env=jax.tree.map(keep, env2, c.env), obs=keep(obs2, c.obs), history=keep(history, c.history),
+                    agent=agent_state,
                     trace=trace, grad=c.grad + reward * trace, e_sum=c.e_sum + e,
                     s_sum=c.s_sum + jnp.where(live, s, 0.0), ended=c.ended | done, tally=tally)
         out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
                    action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
-                   obs=obs2, qpos_arm=env2.physics.qpos[:3])
+                   obs=obs2, seen=seen, qpos_arm=env2.physics.qpos[:3])
         return new, out
 
     def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key, greedy: bool = False):

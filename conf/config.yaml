@@ -27,6 +27,11 @@ conditions:
   speed_max_mps: 0.0
   heading_deg: -90.0
   panel: ''
+  # the observation model (airhockey_jax/agent/sensor.py): noise std on the puck's observed
+  # position (m) and velocity (m/s), and the observation's delay (control steps); 0: exact, immediate
+  sensor_position_noise_m: 0.0
+  sensor_velocity_noise_mps: 0.0
+  sensor_delay_steps: 0
   # readout: {learning_rate: ..., mean_direction_damping: ..., warmup_updates: ..., baseline_rate: ...}
   #   this condition's own learning-rule settings (unset ones keep agent.readout's)
 # learner variants run side by side as lanes of one program: each condition once per variant,

@@ -211,3 +211,35 @@ def test_preroll_runs_the_reservoir_on_the_first_observation_before_the_first_ac
         s = ro.filter_counts(s, counts, run.agent.readout)
     assert float(s.sum()) > 0
     np.testing.assert_allclose(np.asarray(traj["filtered"][0]), np.asarray(s), rtol=1e-6)
+
+
+def test_sensor_noise_and_delay_reach_the_agent():
+    """The observation model's lane values reach what the agent sees: a condition without noise
+    or delay in a run that has both is the plain run's, bit for bit; a delay of 2 steps shows the
+    observation of 2 steps ago; noise perturbs the puck's variables only."""
+    plain = tiny_run(conditions=(LATERAL,))
+    delayed = dataclasses.replace(LATERAL, name="delayed", sensor_delay_steps=2)
+    noisy = dataclasses.replace(LATERAL, name="noisy", sensor_position_noise_m=0.01, sensor_velocity_noise_mps=0.05)
+    mixed = tiny_run(conditions=(LATERAL, delayed, noisy))
+    assert not plain.train_config().sensor.enabled and mixed.train_config().sensor.max_delay_steps == 2
+
+    def episode(run, c):
+        fns = make_train(run.train_config())
+        cond = _cond(conditions_pytree(run), c)
+        state = fns.init(jax.random.key(5), cond)
+        return jax.device_get(jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))[2])
+
+    a, b = episode(plain, 0), episode(mixed, 0)
+    for k in ("obs", "seen", "pi", "action", "filtered"):
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    np.testing.assert_array_equal(a["seen"][1:], a["obs"][:-1])  # the plain agent sees the last observation
+    d = episode(mixed, 1)
+    before = np.concatenate([d["seen"][:1], d["obs"][:-1]])  # the table's observation before each step
+    np.testing.assert_array_equal(d["seen"][2:], before[:-2])
+    np.testing.assert_array_equal(d["seen"][:2], before[[0, 0]])
+    n = episode(mixed, 2)
+    before = np.concatenate([a["seen"][:1], n["obs"][:-1]])
+    valid = n["valid"]
+    err = (n["seen"] - before)[valid]
+    np.testing.assert_array_equal(err[:, 4:], 0.0)  # the end effector's position is exact
+    assert 0.3 < err[:, :2].std() / 0.01 < 3 and 0.3 < err[:, 2:4].std() / 0.05 < 3
