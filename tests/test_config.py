@@ -83,7 +83,7 @@ def test_auto_physics_is_planar_on_a_gpu_and_mjx_elsewhere():
 
 
 @pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",
-                                  "paper_readouts", "tuning_readouts", "cone_check"])
+                                  "paper_readouts", "tuning_readouts", "cone_check", "sensor_study"])
 def test_experiments_compose_and_validate(name):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -99,10 +99,13 @@ def test_experiments_compose_and_validate(name):
         assert run.seed != 0 and run.env.table.cone == "elliptic" and len(run.conditions) == 2
     elif name != "smoke":
         assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
-        assert len(run.conditions) == {"paper_readouts": 24}.get(name, 8 if name.startswith("paper") else 4)
+        assert len(run.conditions) == {"paper_readouts": 24, "sensor_study": 7}.get(name, 8 if name.startswith("paper") else 4)
         damped = name == "paper_damped"  # the one experiment that departs from Eq. 1 for every lane
         assert run.agent.readout.mean_direction_damping == (0.98 if damped else 0.0)
         assert run.agent.readout.learning_rate == (5e-6 if damped else RunConfig().agent.readout.learning_rate)
+    if name == "sensor_study":  # the observation model's values reach the conditions
+        assert [c.sensor_delay_steps for c in run.conditions] == [0, 1, 2, 3, 0, 0, 0]
+        assert run.train_config().sensor.max_delay_steps == 3 and run.train_config().sensor.noisy
     if name == "paper_readouts":  # Eq. 1, paper_damped's rule and it with a 10-update warm-up, side by side
         rules = {c.name.split("@")[1]: readout_of(run, c) for c in run.conditions}
         assert rules["eq1"] == RunConfig().agent.readout
