@@ -21,7 +21,9 @@ from airhockey_jax.config import ConfigError
 
 
 class NullLogger:
-    """`logger=none`: writes nothing."""
+    """`logger=none`: writes nothing (and `active` False spares the run computing the scalars)."""
+
+    active = False
 
     def __init__(self, run, out_dir: str):
         del run, out_dir
@@ -38,6 +40,8 @@ class NullLogger:
 
 class TensorBoardLogger(NullLogger):
     """`logger=tensorboard`: event files under RUN_DIR/tensorboard (tensorboardX)."""
+
+    active = True
 
     def __init__(self, run, out_dir: str):
         try:
@@ -61,6 +65,8 @@ class TensorBoardLogger(NullLogger):
 class WandbLogger(NullLogger):
     """`logger=wandb`: a Weights & Biases run named after the run (its mode and project from
     the WANDB_* environment variables; WANDB_MODE=offline writes under RUN_DIR/wandb)."""
+
+    active = True
 
     def __init__(self, run, out_dir: str):
         try:

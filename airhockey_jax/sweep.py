@@ -144,7 +144,7 @@ def _chunk(run, runner, manager, state, metrics, done, i, chunks_left, t0, t_run
     C, S = len(run.conditions), run.n_seeds
     trials = run.agent.readout.trials_per_update
     t_chunk = time.time()
-    weights_before = runner.grid(state.weights)
+    weights_before = runner.grid(state.weights) if live.active else None  # before the chunk donates the state
     state, m = runner.run_chunk(state, runner.conditions)
     m = runner.grid(m)  # (C, S, updates, trials)
     nan = np.asarray(m["nan_step"]) >= 0
@@ -161,9 +161,10 @@ def _chunk(run, runner, manager, state, metrics, done, i, chunks_left, t0, t_run
             f"the readout weights became non-finite in condition {run.conditions[c].name!r}, seed {s}, "
             f"within episodes {done}-{done + run.chunk_episodes - 1} (learning rate too large?); nothing of "
             f"this chunk was written (the last checkpoint is after {done} episodes)")
+    per_episode = {k: np.asarray(v).reshape(C, S, -1) for k, v in m.items()}  # (C, S, chunk episodes)
     sl = slice(done, done + run.chunk_episodes)
     for k in metrics:
-        metrics[k][:, :, sl] = np.asarray(m[k]).reshape(C, S, -1)
+        metrics[k][:, :, sl] = per_episode[k]
     done += run.chunk_episodes
     wall_s = wall_before + time.time() - t0
     manager.save(done, args=ocp.args.StandardSave(
@@ -172,9 +173,9 @@ def _chunk(run, runner, manager, state, metrics, done, i, chunks_left, t0, t_run
     rate = (time.time() - t_run) / (i + 1)
     log(f"[{done:>6}/{run.n_episodes} episodes] success {metrics['success'][:, :, sl].mean():.2f} "
         f"(last chunk, all lanes) | elapsed {_fmt(wall_s)} | remaining ~{_fmt(rate * (chunks_left - i - 1))}")
-    per_episode = {k: np.asarray(v).reshape(C, S, -1) for k, v in m.items()}
-    live.scalars(done, chunk_scalars([c.name for c in run.conditions], per_episode, weights_before,
-                                     runner.grid(state.weights), run.chunk_episodes // trials, time.time() - t_chunk))
+    if live.active:
+        live.scalars(done, chunk_scalars([c.name for c in run.conditions], per_episode, weights_before,
+                                         runner.grid(state.weights), run.chunk_episodes // trials, time.time() - t_chunk))
     return state, done
 
 

@@ -18,6 +18,17 @@ from airhockey_jax.config import EnvConfig
 from airhockey_jax.env import AirHockeyEnv
 
 
+@pytest.fixture(scope="module")
+def tiny():
+    """The plumbing tests' tiny run (tiny.py), its trainer functions and stacked conditions."""
+    from airhockey_jax.experiment import conditions_pytree
+    from airhockey_jax.train import make_train
+    from tiny import tiny_run
+
+    run = tiny_run()
+    return run, make_train(run.train_config()), conditions_pytree(run)
+
+
 @pytest.fixture(scope="package")
 def env_cfg():
     return EnvConfig()

@@ -15,14 +15,6 @@ from airhockey_jax.train import make_train
 from tiny import _cond, _with_baseline, tiny_run
 
 
-@pytest.fixture(scope="module")
-def tiny():
-    run = tiny_run()
-    fns = make_train(run.train_config())
-    conds = conditions_pytree(run)
-    return run, fns, conds
-
-
 def test_eprop_gradient_matches_brute_force_eq1(tiny):
     run, fns, conds = tiny
     cond = _cond(conds, 1)

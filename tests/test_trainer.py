@@ -18,14 +18,6 @@ from airhockey_jax.train import make_train
 from tiny import BACKEND_COMPILE, LATERAL, _cond, _with_baseline, tiny_run
 
 
-@pytest.fixture(scope="module")
-def tiny():
-    run = tiny_run()
-    fns = make_train(run.train_config())
-    conds = conditions_pytree(run)
-    return run, fns, conds
-
-
 def test_readout_variants_are_lanes_equal_to_their_own_runs():
     """A run with readout variants gives each variant's lanes the results of a run with that
     variant's settings as the run's own agent.readout (the rule is per lane, not per program)."""
