@@ -96,12 +96,12 @@ def test_partition_connectivity_splits_fan_in_connections_over_distinct_inputs()
 
 
 def test_numpy_baseline_agent_is_the_jax_agent():
-    """The speed baseline's NumPy agent (bench.NumpyAgent) computes the JAX agent's windows: the
+    """The speed baseline's NumPy agent (benchmarks.numpy_baseline.NumpyAgent) computes the JAX agent's windows: the
     same spike counts and filtered counts on the same observations (float64 against float32:
     a count may differ where the membrane lands on the threshold)."""
     from airhockey_jax.agent import encoder as enc
     from airhockey_jax.agent.agent import Agent
-    from airhockey_jax.bench import NumpyAgent
+    from airhockey_jax.benchmarks.numpy_baseline import NumpyAgent
     from airhockey_jax.config import AgentConfig, TableConfig
 
     cfg = AgentConfig(reservoir=ReservoirConfig(n_neurons=48, scan_unroll=1))

@@ -1,7 +1,7 @@
 #!/bin/bash
 # The GPU speed figures of experiments/benchmarks/README.md on this machine, in one command (repository root):
 #   bash experiments/benchmarks/gpu_figures.sh [OUT_DIR]        (default: outputs/gpu_figures)
-# 1. `bench agent` at 160, 1024, 8192 and 2 lanes (the targets' rows first, should a cap cut it
+# 1. `benchmarks agent` at 160, 1024, 8192 and 2 lanes (the targets' rows first, should a cap cut it
 #    short), the NumPy baseline on every core before them;
 # 2. the whole paper (`+experiment=paper`) twice on one fresh persistent compilation cache:
 #    cold (compiling) and warm (loading the programs); each run's summary.json holds its
@@ -24,7 +24,7 @@ export PYTHONUNBUFFERED=1
   git rev-parse --short HEAD 2>/dev/null || true
 } 2>&1 | tee "$out/machine.txt"
 
-"${cap[@]}" python -m airhockey_jax.bench agent --lanes ${LANES:-160 1024 8192 2} --updates 2 --json "$out/agent.json" 2>&1 \
+"${cap[@]}" python -m airhockey_jax.benchmarks agent --lanes ${LANES:-160 1024 8192 2} --updates 2 --json "$out/agent.json" 2>&1 \
   | grep --line-buffered -v "^I0000\|^W0000" | tee "$out/agent.log"
 
 cache=$(mktemp -d)  # a fresh cache, so the first run compiles

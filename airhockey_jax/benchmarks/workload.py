@@ -1,0 +1,43 @@
+"""The benchmarks' workload: one lateral launch, seeds x 2 trial lanes, the sweep's config grammar."""
+
+from __future__ import annotations
+
+from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig
+from airhockey_jax.experiment import ConditionConfig, RunConfig, build_run_config, compose
+
+# The benchmarks' launch: from (1.0, 0.45) m (robot frame) toward -y at 1.0-1.5 m/s; the
+# baselines without a reset distribution launch every lane at LAUNCH_SPEED_MPS inside that range.
+LAUNCH = ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
+LAUNCH_SPEED_MPS = 1.2
+
+TRIALS = 2  # trials per update: a seed is 2 trial lanes
+# The whole paper as one program: 8 conditions x 10 seeds x 2 trials side by side, and
+# 2000 episodes / 2 trials per update.
+PAPER_LANES, PAPER_UPDATES = 160, 1000
+
+
+def apply_overrides(overrides, n_neurons: int | None = None) -> tuple[EnvConfig, AgentConfig, bool]:
+    """`["env.table.solver_iterations=1", "auto_reset=false", ...]` on the default config, in the
+    sweep's own override grammar and validation (`experiment.compose`, `build_run_config`) ->
+    (EnvConfig, AgentConfig, auto_reset); `n_neurons` sets the reservoir's size first."""
+    for item in overrides:
+        key = item.partition("=")[0].strip()
+        if "=" not in item or not (key.startswith(("env.", "agent.")) or key == "auto_reset"):
+            raise ConfigError(f"--set wants env.<key>=<value>, agent.<key>=<value> or auto_reset=<bool>, got {item!r}")
+    sized = [] if n_neurons is None else [f"agent.reservoir.n_neurons={n_neurons}"]
+    run = build_run_config(compose(sized + list(overrides))[0])
+    return run.env, run.agent, run.auto_reset
+
+
+def paper_estimate_s(row: dict) -> float:
+    """Whole-paper wall time from a 160-lane row: every update at the measured pace, plus compile."""
+    return row["s_per_update"] * PAPER_UPDATES + row["compile_s"]
+
+
+def bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw) -> RunConfig:
+    """The benchmarks' run: seeds x 2 trial lanes of the untrained agent on LAUNCH, one chunk of
+    n_updates; `kw` sets further RunConfig fields."""
+    env, agent, auto_reset = apply_overrides(overrides, n_neurons)
+    return RunConfig(n_seeds=max(lanes // TRIALS, 1), n_episodes=TRIALS * n_updates,
+                     chunk_episodes=TRIALS * n_updates, auto_reset=auto_reset, env=env, agent=agent,
+                     conditions=(LAUNCH,), **kw)
