@@ -51,11 +51,11 @@ LEVERS = (
     ("MJX Warp backend (elliptic cone, the reference's rim), static bodies fused", _L7 + _FUSED + _WARP, ""),
     ("+ Warp backend, contact pool for 160 lanes (not 8192)", _L7 + _FUSED + _WARP + ["env.warp_max_lanes=160"], ""),
     ("+ Warp backend, substeps unrolled x4", _L7 + _FUSED + _WARP + ["env.substep_unroll=4"], ""),
-    ("planar.py: MJX's step ported to this model, one Pallas kernel a substep (elliptic cone)", _L7 + _PLANAR + ["env.planar_kernel=substep"], ""),
-    ("planar.py as elementwise XLA ops (no kernel)", _L7 + _PLANAR + ["env.planar_kernel=xla"], ""),
-    ("planar.py, one Pallas kernel a control step (controller and 20 substeps)", _L7 + _PLANAR + ["env.planar_kernel=control_step"], ""),
-    ("+ planar.py control-step kernel, pyramidal cone, rim friction 1", _L7 + _PLANAR + _PYR[1:] + ["env.planar_kernel=control_step"], ""),
-    ("+ planar.py kernel a substep, substeps unrolled x20", _L7 + _PLANAR + ["env.planar_kernel=substep", "env.substep_unroll=20"], ""),
+    ("physics/planar/: MJX's step ported to this model, one Pallas kernel a substep (elliptic cone)", _L7 + _PLANAR + ["env.planar_kernel=substep"], ""),
+    ("physics/planar/ as elementwise XLA ops (no kernel)", _L7 + _PLANAR + ["env.planar_kernel=xla"], ""),
+    ("physics/planar/, one Pallas kernel a control step (controller and 20 substeps)", _L7 + _PLANAR + ["env.planar_kernel=control_step"], ""),
+    ("+ physics/planar/ control-step kernel, pyramidal cone, rim friction 1", _L7 + _PLANAR + _PYR[1:] + ["env.planar_kernel=control_step"], ""),
+    ("+ physics/planar/ kernel a substep, substeps unrolled x20", _L7 + _PLANAR + ["env.planar_kernel=substep", "env.substep_unroll=20"], ""),
 )
 
 

@@ -17,7 +17,7 @@ import importlib
 BACKENDS = {
     "jax": "airhockey_jax.physics.mjx_backends:MjxBackend",      # MJX's JAX pipeline, every platform
     "warp": "airhockey_jax.physics.mjx_backends:WarpBackend",    # MJX's MuJoCo Warp kernels (warp-lang)
-    "planar": "airhockey_jax.physics.planar_backend:PlanarBackend",  # planar.py: MJX's step for this model
+    "planar": "airhockey_jax.physics.planar.backend:PlanarBackend",  # physics/planar/: MJX's step for this model
 }
 
 

@@ -4,7 +4,7 @@
 lanes to its n_out output rows (elementwise over lanes), into a one-lane function (n_in,) ->
 (n_out,) whose `vmap` is one kernel launch: lanes on the minor axis, `BLOCK_LANES` lanes a
 program, rows padded to a power of two of at least `ROWS` (Triton's block shapes). The
-physics step of `planar.py` and the env's control step run through it on a GPU; elsewhere
+physics step of `physics/planar/` and the env's control step run through it on a GPU; elsewhere
 Pallas's interpreter runs the same code (`interpret=True`).
 """
 

@@ -1,4 +1,4 @@
-"""`planar.py`'s port of MJX's step as a backend, in one of three forms (`EnvConfig.planar_kernel`):
+"""The port of MJX's step (this package) as a backend, in one of three forms (`EnvConfig.planar_kernel`):
 `xla` (plain XLA ops in the substep loop), `substep` (one Pallas kernel over all lanes a substep)
 and `control_step` (one Pallas kernel over all lanes for the controller and all substeps of a
 control step). Off a GPU the kernels run in Pallas's interpreter."""
