@@ -35,7 +35,7 @@ def _declared() -> Dict[str, Dict[str, Any]]:
 
 
 def conditions() -> Dict[str, Dict[str, Any]]:
-    """Declared condition name -> its fields (as `experiment.ConditionConfig` takes them)."""
+    """Declared condition name -> its fields (as `config.ConditionConfig` takes them)."""
     return {name: dict(entry["condition"]) for name, entry in _declared().items()}
 
 

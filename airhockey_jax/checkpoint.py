@@ -12,8 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from airhockey_jax import rundir
-from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import RunConfig, readout_of
+from airhockey_jax.config import ConfigError, RunConfig, readout_of
 
 
 def empty_metrics(run: RunConfig, n_episodes: int | None = None) -> dict:
@@ -65,7 +64,7 @@ def to_saveable(state, run: RunConfig) -> dict:
     The reward baseline is learned state only when a condition uses it (baseline_rate > 0)."""
     saved = {"weights": state.weights, "opt_state": state.opt_state, "key": jax.random.key_data(state.key),
              "updates_done": state.updates_done}
-    if any(readout_of(run, c).baseline_rate > 0 for c in run.conditions):
+    if any(readout_of(run.agent.readout, c).baseline_rate > 0 for c in run.conditions):
         saved["baseline"] = state.baseline
     return saved
 

@@ -2,7 +2,10 @@
 
 The dataclasses here are *static* configuration (hashable, frozen): they fix array shapes and the
 compiled program. Quantities that vary between lanes of one program (puck start distributions,
-encoder ranges) live in pytrees built from them (`env.TaskParams`, `encoder.EncoderParams`).
+encoder ranges, rule settings) live in pytrees built from them (`env.TaskParams`,
+`encoder.EncoderParams`, `readout.RuleParams`, `train.conditions_pytree`). The parts' configs come
+first, then the trainer's (`TrainConfig`) and the run's (`RunConfig`, its conditions and readout
+variants). The module imports the standard library only: a config validates without JAX or MuJoCo.
 Facts cited as "docs/facts.md §n" are the numbers taken from the paper and the reference environment.
 """
 
@@ -10,7 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional, Tuple
+import typing
+from typing import Any, Dict, Optional, Tuple
 
 # Robot frame = world frame shifted by +1.51 m in x (docs/facts.md §1).
 ROBOT_BASE_WORLD_X_M = -1.51
@@ -155,7 +159,7 @@ class EnvConfig:
     time_limit_s: float = 2.0
     substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
     # physics backend, a name of `physics.BACKENDS` (docs/physics.md): "jax" (MJX's JAX
-    # pipeline), "warp" (MJX's MuJoCo Warp kernels, package warp-lang), "planar" (planar.py:
+    # pipeline), "warp" (MJX's MuJoCo Warp kernels, package warp-lang), "planar" (physics/planar/:
     # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes)
     # or "auto" (planar on a GPU, jax elsewhere; `resolve` fixes it for a run)
     mjx_impl: str = "auto"
@@ -207,6 +211,21 @@ def table_bounds_robot(table: TableConfig) -> Tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of the playing area in the robot frame, metres."""
     cx = -ROBOT_BASE_WORLD_X_M
     return (cx - table.half_length_m, cx + table.half_length_m, -table.half_width_m, table.half_width_m)
+
+
+def check_puck_start(table: TableConfig, x_m: float, y_m: float, x_window_m: float = 0.0,
+                     speed_min_mps: float = 0.0, speed_max_mps: float = 0.0) -> None:
+    """ConfigError unless the start distribution (robot frame) keeps the puck on the table and its
+    speed range is ordered and non-negative."""
+    x_lo, x_hi, y_lo, y_hi = table_bounds_robot(table)
+    r = table.puck_radius_m
+    _check(x_window_m >= 0, f"x_window_m must be >= 0, got {x_window_m}")
+    _check(speed_min_mps >= 0 and speed_max_mps >= 0, f"speeds must be >= 0, got [{speed_min_mps}, {speed_max_mps}]")
+    _check(speed_min_mps <= speed_max_mps, f"speed range has min > max: [{speed_min_mps}, {speed_max_mps}] m/s")
+    xa, xb = x_m - x_window_m / 2, x_m + x_window_m / 2
+    _check(x_lo + r <= xa and xb <= x_hi - r and y_lo + r <= y_m <= y_hi - r,
+           f"puck start x in [{xa:.3f}, {xb:.3f}], y = {y_m:.3f} m (robot frame) is outside the table: "
+           f"the puck centre must stay in x [{x_lo + r:.3f}, {x_hi - r:.3f}], y [{y_lo + r:.3f}, {y_hi - r:.3f}]")
 
 
 VELOCITY_SPANS = ("symmetric", "launch")
@@ -340,7 +359,7 @@ class ReadoutConfig:
 
 # The ReadoutConfig fields that may differ between the lanes of one program (learner variants,
 # a condition's own rule): the learning rule reads them from `readout.RuleParams`, a condition or
-# variant sets them through `experiment.ReadoutOverrides`; both are built from this list.
+# variant sets them through `ReadoutOverrides` (below); both are built from this list.
 LANE_RULE_FIELDS = ("learning_rate", "mean_direction_damping", "warmup_updates", "baseline_rate")
 
 
@@ -357,3 +376,172 @@ class AgentConfig:
         n_inputs = N_OBS * self.encoder.n_per_variable
         _check(self.reservoir.model != "none" or self.reservoir.n_neurons == n_inputs,
                f"reservoir.model=none reads the encoder's {n_inputs} spike trains: set reservoir.n_neurons={n_inputs}")
+
+
+# ------------------------------------------------------------------ the trainer and the run
+@dataclasses.dataclass(frozen=True)
+class SensorConfig:
+    """Static: the longest delay any lane uses (the history kept) and whether any lane is noisy."""
+
+    max_delay_steps: int = 0
+    noisy: bool = False
+
+    @property
+    def enabled(self) -> bool:
+        return self.noisy or self.max_delay_steps > 0
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """What the trainer's program needs (`train.make_train`): the physics, the agent, the run's
+    length, the reset schedule and the static part of the observation model."""
+
+    env: EnvConfig = EnvConfig()
+    agent: AgentConfig = AgentConfig()
+    n_episodes: int = 100
+    auto_reset: bool = True  # start a seed's next update as soon as its trials end (speed only)
+    sensor: SensorConfig = SensorConfig()  # static part of the conditions' observation model
+
+    def validate(self) -> None:
+        self.env.validate()
+        self.agent.validate()
+        k = self.agent.readout.trials_per_update
+        if self.n_episodes < k or self.n_episodes % k:
+            raise ConfigError(f"n_episodes ({self.n_episodes}) must be a positive multiple of "
+                              f"readout.trials_per_update ({k})")
+
+    @property
+    def n_updates(self) -> int:
+        return self.n_episodes // self.agent.readout.trials_per_update
+
+
+class _Overrides:
+    def set_fields(self) -> Dict[str, Any]:
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+    def merged(self, other: "ReadoutOverrides") -> "ReadoutOverrides":
+        """These overrides with `other`'s set fields on top."""
+        return dataclasses.replace(self, **other.set_fields())
+
+
+ReadoutOverrides = dataclasses.make_dataclass(
+    "ReadoutOverrides", [(name, Optional[typing.get_type_hints(ReadoutConfig)[name]], None) for name in LANE_RULE_FIELDS],
+    bases=(_Overrides,), frozen=True, namespace={"__module__": __name__})
+ReadoutOverrides.__doc__ = """A condition's own learning-rule settings, one optional field per
+name of `config.LANE_RULE_FIELDS` (the fields a lane may vary, `readout.RuleParams`); None keeps
+the run's `agent.readout` value, and the rest of `agent.readout` fixes the program."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ReadoutVariant:
+    """A learner variant: every condition of the run is run once per variant, as its own lanes of
+    the same program, named `<condition>@<variant>`."""
+
+    name: str = "default"
+    readout: ReadoutOverrides = ReadoutOverrides()
+
+
+@dataclasses.dataclass(frozen=True)
+class ConditionConfig:
+    """A puck start distribution (robot frame; see `env.TaskParams`) and, optionally, the
+    condition's own learning-rule settings."""
+
+    name: str = "stationary"
+    x_m: float = 1.0
+    y_m: float = 0.0
+    x_window_m: float = 0.0
+    speed_min_mps: float = 0.0
+    speed_max_mps: float = 0.0
+    heading_deg: float = -90.0  # launch direction, 0 = +x (away from the robot), -90 = toward -y
+    panel: str = ""  # Fig. 2c panel this condition is drawn in ("" = the run's name)
+    readout: ReadoutOverrides = ReadoutOverrides()
+    # the observation model (agent/sensor.py): Gaussian noise on the puck's observed position (m)
+    # and velocity (m/s), and the observation's delay in control steps; 0: the paper's exact,
+    # immediate observations
+    sensor_position_noise_m: float = 0.0
+    sensor_velocity_noise_mps: float = 0.0
+    sensor_delay_steps: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class DistributedConfig:
+    """Several hosts: one process per host, all running the same command.
+
+    Under Slurm or Open MPI `enabled: true` is enough (JAX detects the rest); otherwise give the
+    coordinator's host:port, the number of processes and this process's id.
+    """
+
+    enabled: bool = False
+    coordinator_address: Optional[str] = None
+    num_processes: Optional[int] = None
+    process_id: Optional[int] = None
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """One run of `sweep`: its conditions x seeds as lanes of one program, its length and chunks,
+    where its programs are cached, and the physics and agent it trains."""
+
+    name: str = "default"
+    seed: int = 0  # reservoir seed s of the run uses fold_in(key(seed), s)
+    n_seeds: int = 2
+    n_episodes: int = 100
+    chunk_episodes: int = 50  # checkpoint and progress granularity; does not change results
+    eval_episodes: int = 4  # per condition and seed, before and after training
+    auto_reset: bool = True  # a seed starts its next update as soon as its trials end (same results, faster)
+    conditions: Tuple[ConditionConfig, ...] = (ConditionConfig(),)
+    # non-empty: `experiment.expand_variants` replaces the conditions by conditions x variants
+    # (variant-major), each named `<condition>@<variant>`, and empties this
+    readout_variants: Tuple[ReadoutVariant, ...] = ()
+    n_devices: int = 0  # devices to shard the lanes over; 0 = all visible (results do not depend on it)
+    distributed: DistributedConfig = DistributedConfig()
+    # JAX's persistent compilation cache for the sweep's programs (None: off). Same results;
+    # a rerun, a resume or a run that differs only in values (seed, condition values,
+    # readout values) loads its programs instead of compiling them
+    compilation_cache_dir: Optional[str] = "outputs/.jax_cache"
+    logger: str = "none"  # live curves per chunk: none, tensorboard or wandb (airhockey_jax.logger; results do not depend on it)
+    env: EnvConfig = EnvConfig()
+    agent: AgentConfig = AgentConfig()
+
+    def train_config(self) -> TrainConfig:
+        """The trainer's static config: the conditions' longest delay and whether any is noisy
+        fix the observation model's shapes."""
+        sensor = SensorConfig(max_delay_steps=max((c.sensor_delay_steps for c in self.conditions), default=0),
+                              noisy=any(c.sensor_position_noise_m > 0 or c.sensor_velocity_noise_mps > 0
+                                        for c in self.conditions))
+        return TrainConfig(env=self.env, agent=self.agent, n_episodes=self.n_episodes, auto_reset=self.auto_reset,
+                           sensor=sensor)
+
+    def validate(self) -> None:
+        self.train_config().validate()
+        if self.n_devices < 0:
+            raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
+        for name in ("n_seeds", "eval_episodes"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")
+        k = self.agent.readout.trials_per_update
+        if self.chunk_episodes < k or self.chunk_episodes % k or self.n_episodes % self.chunk_episodes:
+            raise ConfigError(f"chunk_episodes ({self.chunk_episodes}) must be a multiple of trials_per_update "
+                              f"({k}) and divide n_episodes ({self.n_episodes})")
+        if not self.conditions:
+            raise ConfigError("at least one condition is required")
+        names = [c.name for c in self.conditions]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"condition names must be unique, got {names}")
+        if self.readout_variants:
+            raise ConfigError("readout_variants are expanded into the conditions first (experiment.expand_variants)")
+        for c in self.conditions:
+            try:
+                check_puck_start(self.env.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps)
+                readout_of(self.agent.readout, c).validate()
+            except ConfigError as e:
+                raise ConfigError(f"condition {c.name!r}: {e}") from None
+            if min(c.sensor_position_noise_m, c.sensor_velocity_noise_mps, c.sensor_delay_steps) < 0:
+                raise ConfigError(f"condition {c.name!r}: sensor noise and delay must be >= 0, got "
+                                  f"{c.sensor_position_noise_m} m, {c.sensor_velocity_noise_mps} m/s, "
+                                  f"{c.sensor_delay_steps} steps")
+
+
+def readout_of(readout: ReadoutConfig, c: "ConditionConfig") -> ReadoutConfig:
+    """The run's readout config with condition c's own rule settings on top."""
+    return dataclasses.replace(readout, **c.readout.set_fields())

@@ -29,7 +29,7 @@ import numpy as np
 
 from airhockey_jax import arm as arm_lib
 from airhockey_jax import primitives
-from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig, table_bounds_robot
+from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig, check_puck_start, table_bounds_robot
 from airhockey_jax.physics import make_backend
 from airhockey_jax.physics.backend import PhysicsState
 from airhockey_jax.physics.table import make_model
@@ -61,20 +61,7 @@ def make_task(
     heading_rad: float = -math.pi / 2,
 ) -> TaskParams:
     """A validated `TaskParams`; raises `ConfigError` for a start outside the table or bad speeds."""
-    x_lo, x_hi, y_lo, y_hi = table_bounds_robot(cfg.table)
-    r = cfg.table.puck_radius_m
-    if x_window_m < 0:
-        raise ConfigError(f"x_window_m must be >= 0, got {x_window_m}")
-    if speed_min_mps < 0 or speed_max_mps < 0:
-        raise ConfigError(f"speeds must be >= 0, got [{speed_min_mps}, {speed_max_mps}]")
-    if speed_min_mps > speed_max_mps:
-        raise ConfigError(f"speed range has min > max: [{speed_min_mps}, {speed_max_mps}] m/s")
-    xa, xb = x_m - x_window_m / 2, x_m + x_window_m / 2
-    if not (x_lo + r <= xa and xb <= x_hi - r and y_lo + r <= y_m <= y_hi - r):
-        raise ConfigError(
-            f"puck start x in [{xa:.3f}, {xb:.3f}], y = {y_m:.3f} m (robot frame) is outside the table: "
-            f"the puck centre must stay in x [{x_lo + r:.3f}, {x_hi - r:.3f}], y [{y_lo + r:.3f}, {y_hi - r:.3f}]"
-        )
+    check_puck_start(cfg.table, x_m, y_m, x_window_m, speed_min_mps, speed_max_mps)
     f = lambda v: jnp.asarray(v, jnp.float32)
     return TaskParams(x_m=f(x_m), y_m=f(y_m), x_window_m=f(x_window_m), speed_min_mps=f(speed_min_mps),
                       speed_max_mps=f(speed_max_mps), heading_rad=f(heading_rad))

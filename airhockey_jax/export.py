@@ -41,7 +41,7 @@ EVALUATION_FIELDS = ("success", "ret", "length")
 class ExportedAgent:
     """One trained agent: the run it came from and its lane's learned and fixed parameters."""
 
-    run: object  # experiment.RunConfig of the run (all its conditions; the agent's is `condition_name`)
+    run: object  # config.RunConfig of the run (all its conditions; the agent's is `condition_name`)
     condition_name: str
     seed_index: int  # 0 .. n_seeds - 1 within the run; the reservoir seed is fold_in(run.seed, seed_index)
     weights: jnp.ndarray  # (N, 2) readout
@@ -111,7 +111,8 @@ def export_agent(run_dir: str, out: str | None = None, condition: str | None = N
 
 def load(path: str) -> ExportedAgent:
     """The agent of an agent file, its pytrees rebuilt against the shapes its config gives."""
-    from airhockey_jax.experiment import build_run_config, conditions_pytree
+    from airhockey_jax.experiment import build_run_config
+    from airhockey_jax.train import conditions_pytree
     from airhockey_jax.train import make_train
 
     if not os.path.isfile(path):

@@ -27,8 +27,8 @@ import numpy as np
 import yaml
 
 from airhockey_jax import results, rundir
-from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import build_run_config, compose, readout_of, to_dict
+from airhockey_jax.config import ConfigError, readout_of
+from airhockey_jax.experiment import build_run_config, compose, to_dict
 
 
 
@@ -139,7 +139,7 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
     before, after = (runner.grid(runner.evaluate_lanes(lane_pick(st), conds), len(idx)) for st in (fresh, state))
     if wall_s is None:
         wall_s = json.load(open(os.path.join(run_dir, "summary.json")))["wall_s"]
-    rules = {n: to_dict(readout_of(run, run.conditions[c])) for c, n in zip(idx, names)}
+    rules = {n: to_dict(readout_of(run.agent.readout, run.conditions[c])) for c, n in zip(idx, names)}
     extra = {"run_dir": os.path.normpath(run_dir), "variant": variant, "readout": rules}
     summary = results.write_all(sub_run, out_dir, pick(metrics), before, after, wall_s=wall_s, gzip_episodes=True,
                                 extra=extra)

@@ -12,8 +12,8 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import RunConfig, conditions_pytree
+from airhockey_jax.config import ConfigError, RunConfig
+from airhockey_jax.train import conditions_pytree
 from airhockey_jax.train import make_train
 
 

@@ -30,8 +30,8 @@ with contextlib.redirect_stdout(io.StringIO()):  # MJX prints a line for each op
 from airhockey_jax import results, rundir
 from airhockey_jax.logger import NullLogger, chunk_scalars, make_logger
 from airhockey_jax.checkpoint import empty_metrics, restore_latest, to_saveable
-from airhockey_jax.config import ConfigError
-from airhockey_jax.experiment import RunConfig, build_run_config, compose, to_dict
+from airhockey_jax.config import ConfigError, RunConfig
+from airhockey_jax.experiment import build_run_config, compose, to_dict
 from airhockey_jax.runner import LearningError, PhysicsError, Runner, check_memory
 
 

@@ -22,7 +22,7 @@ gives exactly the result of one run of n k updates.
 
 from __future__ import annotations
 
-import dataclasses
+import math
 from typing import Callable, NamedTuple
 
 import chex
@@ -35,30 +35,8 @@ from airhockey_jax.agent import readout as ro
 from airhockey_jax.agent import reservoir as res
 from airhockey_jax.agent import sensor as sensor_lib
 from airhockey_jax.agent.agent import Agent, AgentState
-from airhockey_jax.agent.sensor import SensorConfig
-from airhockey_jax.config import AgentConfig, ConfigError, EnvConfig
-from airhockey_jax.env import AirHockeyEnv, EnvState, TaskParams
-
-
-@dataclasses.dataclass(frozen=True)
-class TrainConfig:
-    env: EnvConfig = EnvConfig()
-    agent: AgentConfig = AgentConfig()
-    n_episodes: int = 100
-    auto_reset: bool = True  # start a seed's next update as soon as its trials end (speed only)
-    sensor: SensorConfig = SensorConfig()  # static part of the conditions' observation model
-
-    def validate(self) -> None:
-        self.env.validate()
-        self.agent.validate()
-        k = self.agent.readout.trials_per_update
-        if self.n_episodes < k or self.n_episodes % k:
-            raise ConfigError(f"n_episodes ({self.n_episodes}) must be a positive multiple of "
-                              f"readout.trials_per_update ({k})")
-
-    @property
-    def n_updates(self) -> int:
-        return self.n_episodes // self.agent.readout.trials_per_update
+from airhockey_jax.config import RunConfig, TrainConfig, readout_of
+from airhockey_jax.env import AirHockeyEnv, EnvState, TaskParams, make_task
 
 
 @chex.dataclass
@@ -70,6 +48,20 @@ class Condition:
     encoder: enc.EncoderParams
     rule: ro.RuleParams
     sensor: sensor_lib.SensorParams
+
+
+def conditions_pytree(run: RunConfig) -> Condition:
+    """The run's conditions stacked along a leading axis (for vmap): each one's task, encoder
+    ranges, rule settings and observation model."""
+    conds = [Condition(task=make_task(run.env, x_m=c.x_m, y_m=c.y_m, x_window_m=c.x_window_m, speed_min_mps=c.speed_min_mps,
+                                      speed_max_mps=c.speed_max_mps, heading_rad=math.radians(c.heading_deg)),
+                       encoder=enc.make_params(run.agent.encoder, run.env.table, c.speed_max_mps, c.speed_min_mps,
+                                               math.radians(c.heading_deg)),
+                       rule=ro.rule_params(readout_of(run.agent.readout, c)),
+                       sensor=sensor_lib.make_params(c.sensor_position_noise_m, c.sensor_velocity_noise_mps,
+                                                     c.sensor_delay_steps))
+             for c in run.conditions]
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *conds)
 
 
 @chex.dataclass

@@ -21,7 +21,7 @@ from airhockey_jax.env import AirHockeyEnv
 @pytest.fixture(scope="module")
 def tiny():
     """The plumbing tests' tiny run (tiny.py), its trainer functions and stacked conditions."""
-    from airhockey_jax.experiment import conditions_pytree
+    from airhockey_jax.train import conditions_pytree
     from airhockey_jax.train import make_train
     from tiny import tiny_run
 

@@ -11,8 +11,8 @@ import pytest
 import yaml
 
 import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
-from airhockey_jax.config import ConfigError, EnvConfig
-from airhockey_jax.experiment import RunConfig, build_run_config, readout_of, to_dict
+from airhockey_jax.config import ConfigError, EnvConfig, RunConfig, readout_of
+from airhockey_jax.experiment import build_run_config, compose, to_dict
 
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -60,15 +60,16 @@ def test_bad_configs_rejected(patch, match):
         build_run_config(merge(base, patch))
 
 
-def test_config_yaml_mirrors_the_dataclasses():
+def test_hydra_defaults_are_the_dataclasses():
+    """conf/config.yaml holds Hydra's directives only; the composed defaults build RunConfig()
+    itself (every type survives the round trip through Hydra's tree)."""
     with open(os.path.join(ROOT, "conf", "config.yaml")) as f:
         data = yaml.safe_load(f)
-    data.pop("defaults")  # Hydra's directives, not part of the run's configuration
+    assert set(data) == {"defaults", "hydra"}
     defaults = RunConfig()
-    assert data["env"]["mjx_impl"] == defaults.env.mjx_impl == "auto"
     # the run records its machine's physics choice and the cache directory as an absolute path
-    assert to_dict(build_run_config(data)) == to_dict(dataclasses.replace(defaults, env=defaults.env.resolve(
-        jax.default_backend()), compilation_cache_dir=os.path.abspath(defaults.compilation_cache_dir)))
+    assert build_run_config(compose([])[0]) == dataclasses.replace(defaults, env=defaults.env.resolve(
+        jax.default_backend()), compilation_cache_dir=os.path.abspath(defaults.compilation_cache_dir))
 
 
 def test_auto_physics_is_planar_on_a_gpu_and_mjx_elsewhere():
@@ -94,7 +95,7 @@ def test_experiments_compose_and_validate(name):
     assert run.name == name
     if name == "tuning_readouts":  # calibration: never the reported seeds (seed 0, fold-ins 0-9)
         assert run.seed != 0 and run.n_seeds == 16 and len(run.conditions) == 16
-        assert {readout_of(run, c) for c in run.conditions if c.name.endswith("@eq1")} == {RunConfig().agent.readout}
+        assert {readout_of(run.agent.readout, c) for c in run.conditions if c.name.endswith("@eq1")} == {RunConfig().agent.readout}
     elif name == "cone_check":  # calibration on tuning seeds; the cone comes from the command line
         assert run.seed != 0 and run.env.table.cone == "elliptic" and len(run.conditions) == 2
     elif name != "smoke":
@@ -107,7 +108,7 @@ def test_experiments_compose_and_validate(name):
         assert [c.sensor_delay_steps for c in run.conditions] == [0, 1, 2, 3, 0, 0, 0]
         assert run.train_config().sensor.max_delay_steps == 3 and run.train_config().sensor.noisy
     if name == "paper_readouts":  # Eq. 1, paper_damped's rule and it with a 10-update warm-up, side by side
-        rules = {c.name.split("@")[1]: readout_of(run, c) for c in run.conditions}
+        rules = {c.name.split("@")[1]: readout_of(run.agent.readout, c) for c in run.conditions}
         assert rules["eq1"] == RunConfig().agent.readout
         assert rules["damped"].mean_direction_damping == 0.98 and rules["damped"].learning_rate == 5e-6
         assert rules["damped_warmup10"] == dataclasses.replace(rules["damped"], warmup_updates=10)

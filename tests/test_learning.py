@@ -4,7 +4,8 @@ import jax
 import numpy as np
 
 from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, EnvConfig, ReadoutConfig, ReservoirConfig, TableConfig)
-from airhockey_jax.experiment import ConditionConfig, RunConfig, conditions_pytree
+from airhockey_jax.config import ConditionConfig, RunConfig
+from airhockey_jax.train import conditions_pytree
 from airhockey_jax.train import make_train
 from tiny import _cond
 

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from airhockey_jax.agent import encoder as enc, readout as ro, reservoir as res
-from airhockey_jax.config import REFERENCE_PUCK_DAMPING_NSPM, ConfigError, EnvConfig, TableConfig
-from airhockey_jax.experiment import ConditionConfig, ReadoutOverrides, ReadoutVariant, conditions_pytree
+from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, ConditionConfig, ConfigError, EnvConfig, ReadoutOverrides,
+                                  ReadoutVariant, TableConfig)
+from airhockey_jax.train import conditions_pytree
 from airhockey_jax.env import AirHockeyEnv
 from airhockey_jax.runner import PhysicsError, Runner
 from airhockey_jax.sweep import execute

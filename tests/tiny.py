@@ -6,8 +6,8 @@ import dataclasses
 import jax
 
 import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
-from airhockey_jax.config import AgentConfig, EnvConfig, ReadoutConfig, ReservoirConfig
-from airhockey_jax.experiment import ConditionConfig, RunConfig
+from airhockey_jax.config import AgentConfig, ConditionConfig, EnvConfig, ReadoutConfig, ReservoirConfig, RunConfig
+from airhockey_jax.experiment import expand_variants
 
 
 BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"  # JAX's monitoring event of an XLA compile
@@ -26,7 +26,7 @@ def tiny_run(**kw) -> RunConfig:
                           readout=ReadoutConfig(learning_rate=1e-3, init_std=0.1)),
     )
     base.update(kw)
-    return RunConfig(**base)
+    return expand_variants(RunConfig(**base))
 
 
 def _with_baseline(run: RunConfig, rate: float = 0.5) -> RunConfig:

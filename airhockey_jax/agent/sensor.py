@@ -8,32 +8,18 @@ observation of `delay_steps` control steps ago (the episode's first observation 
 
     seen_t = obs_{max(t - d, 0)} + [n_x, n_y, n_vx, n_vy, 0, 0],  n ~ N(0, sigma^2) per step.
 
-Whether the model runs at all is static (`SensorConfig`, from the run's conditions): with no
+Whether the model runs at all is static (`config.SensorConfig`, from the run's conditions): with no
 condition noisy or delayed the agent reads the observation itself, and the programs are those of
 a run without this module.
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import chex
 import jax
 import jax.numpy as jnp
 
-from airhockey_jax.config import N_OBS
-
-
-@dataclasses.dataclass(frozen=True)
-class SensorConfig:
-    """Static: the longest delay any lane uses (the history kept) and whether any lane is noisy."""
-
-    max_delay_steps: int = 0
-    noisy: bool = False
-
-    @property
-    def enabled(self) -> bool:
-        return self.noisy or self.max_delay_steps > 0
+from airhockey_jax.config import N_OBS, SensorConfig
 
 
 @chex.dataclass

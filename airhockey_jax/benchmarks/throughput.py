@@ -71,7 +71,7 @@ def bench_mujoco_rollout(lanes: int, n_steps: int, cfg: EnvConfig):
 
 def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     """Trainer throughput: lanes = seeds x trials_per_update of one condition."""
-    from airhockey_jax.experiment import conditions_pytree
+    from airhockey_jax.train import conditions_pytree
     from airhockey_jax.train import make_train
 
     run = bench_run(lanes, n_updates, n_neurons, overrides)

@@ -9,7 +9,8 @@ episode-constant part a linear readout sees as a bias).
 """
 
 import jax, jax.numpy as jnp, numpy as np
-from airhockey_jax.experiment import RunConfig, ConditionConfig, conditions_pytree
+from airhockey_jax.config import ConditionConfig, RunConfig
+from airhockey_jax.train import conditions_pytree
 from airhockey_jax.train import make_train
 run = RunConfig(n_seeds=1, n_episodes=2, chunk_episodes=2, conditions=(
     ConditionConfig(name="slow", x_m=1.0, y_m=0.45, speed_min_mps=0.7, speed_max_mps=0.9),
