@@ -13,8 +13,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from airhockey_jax.config import ConfigError, RunConfig
-from airhockey_jax.train import conditions_pytree
-from airhockey_jax.train import make_train
+from airhockey_jax.train import conditions_pytree, make_train
 
 
 # the per-step fields of the evaluation that the figures read, and those a replay may ask for

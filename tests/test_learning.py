@@ -3,10 +3,9 @@
 import jax
 import numpy as np
 
-from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, EnvConfig, ReadoutConfig, ReservoirConfig, TableConfig)
-from airhockey_jax.config import ConditionConfig, RunConfig
-from airhockey_jax.train import conditions_pytree
-from airhockey_jax.train import make_train
+from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, ConditionConfig, EnvConfig, ReadoutConfig,
+                                  ReservoirConfig, RunConfig, TableConfig)
+from airhockey_jax.train import conditions_pytree, make_train
 from tiny import _cond
 
 

@@ -10,8 +10,7 @@ import pytest
 
 from airhockey_jax.agent import readout as ro
 from airhockey_jax.config import ReadoutConfig
-from airhockey_jax.train import conditions_pytree
-from airhockey_jax.train import make_train
+from airhockey_jax.train import conditions_pytree, make_train
 from tiny import _cond, _with_baseline, tiny_run
 
 

@@ -11,11 +11,10 @@ import pytest
 from airhockey_jax.agent import encoder as enc, readout as ro, reservoir as res
 from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, ConditionConfig, ConfigError, EnvConfig, ReadoutOverrides,
                                   ReadoutVariant, TableConfig)
-from airhockey_jax.train import conditions_pytree
 from airhockey_jax.env import AirHockeyEnv
 from airhockey_jax.runner import PhysicsError, Runner
 from airhockey_jax.sweep import execute
-from airhockey_jax.train import make_train
+from airhockey_jax.train import conditions_pytree, make_train
 from tiny import BACKEND_COMPILE, LATERAL, _cond, _with_baseline, tiny_run
 
 
