@@ -4,7 +4,9 @@ one lane axis (lane c * n_seeds + s), vmapped once and, with several devices, sh
 
 from __future__ import annotations
 
+import functools
 import os
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -12,8 +14,8 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from airhockey_jax.config import ConfigError, RunConfig
-from airhockey_jax.train import conditions_pytree, make_train
+from airhockey_jax.config import ConfigError, RunConfig, TrainConfig
+from airhockey_jax.train import TrainFns, conditions_pytree, make_train
 
 
 # the per-step fields of the evaluation that the figures read, and those a replay may ask for
@@ -33,6 +35,63 @@ def seed_keys(run: RunConfig):
     return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run.seed), s))(jnp.arange(run.n_seeds))
 
 
+class Programs(NamedTuple):
+    """A run's jitted programs over the lane axis (see `Runner`)."""
+
+    fns: TrainFns
+    init: Callable  # (key data (L, ...), conditions) -> TrainState (L lanes)
+    run_chunk: Callable  # (state, conditions) -> (state, per-episode metrics); donates the state
+    evaluate_keyed: Callable  # (state, conditions, key) -> (episode summaries, EVAL_FIELDS per step)
+    evaluate_agents: Callable  # (weights, reservoir, conditions, key) -> (summaries, TRAJECTORY_FIELDS)
+    weights_finite: Callable  # state -> (L,) bool
+
+
+@functools.lru_cache(maxsize=8)
+def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devices: tuple) -> Programs:
+    """The jitted programs of every run with this trainer config, chunk length, evaluation size
+    and devices: the values that fix the programs (seeds, conditions and rule values are
+    arguments). Runs that share them in one process share the traced programs as well as XLA's
+    compiled ones (JAX's persistent cache keeps only the latter)."""
+    fns = make_train(cfg)
+    mesh = Mesh(np.array(devices), ("lanes",))
+    lanes = NamedSharding(mesh, P("lanes"))
+
+    # the programs are named functions, so JAX's compile logs and profiles name them
+    def init_lane(key_data, cond):
+        return fns.init(jax.random.wrap_key_data(key_data), cond)
+
+    def train_chunk(state, cond):
+        return fns.run(state, cond, updates_per_chunk)
+
+    # several devices: a shard_map, so each device runs the loop over its own lanes with no
+    # collective inside it (the lanes are independent; under plain jit the auto-reset
+    # while_loop's predicate and its per-lane metric writes would be cross-device operations
+    # at every control step). One device: the plain vmapped program.
+    chunk = jax.vmap(train_chunk)
+    if len(devices) > 1:
+        chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"), check_vma=False)
+
+    def evaluate(weights, reservoir, cond, key, fields):
+        keys = jax.random.split(key, eval_episodes)
+        summ, _, traj = jax.vmap(fns.episode, (None, None, None, 0))(weights, reservoir, cond, keys)
+        return summ, {k: traj[k] for k in fields}
+
+    def evaluate_keyed(state, cond, key):
+        return jax.vmap(evaluate, (0, 0, 0, None, None))(state.weights, state.reservoir, cond, key, EVAL_FIELDS)
+
+    # lanes given as (weights, reservoir, condition), with every per-step field a replay draws
+    def evaluate_agents(weights, reservoir, cond, key):
+        return jax.vmap(evaluate, (0, 0, 0, None, None))(weights, reservoir, cond, key, TRAJECTORY_FIELDS)
+
+    def weights_finite(state):
+        return jnp.isfinite(state.weights).all(axis=(-2, -1))
+
+    # the state is placed as the chunk returns it, so the second chunk reuses the first's program
+    return Programs(fns=fns, init=jax.jit(jax.vmap(init_lane), out_shardings=lanes),
+                    run_chunk=jax.jit(chunk, donate_argnums=0), evaluate_keyed=jax.jit(evaluate_keyed),
+                    evaluate_agents=jax.jit(evaluate_agents), weights_finite=jax.jit(weights_finite))
+
+
 class Runner:
     """The compiled, lane-batched pieces of one run.
 
@@ -44,7 +103,6 @@ class Runner:
 
     def __init__(self, run: RunConfig):
         self.run = run
-        self.fns = make_train(run.train_config())
         C, S = len(run.conditions), run.n_seeds
         self.n_lanes = C * S
         devices = jax.devices() if run.n_devices == 0 else jax.devices()[: run.n_devices]
@@ -61,50 +119,15 @@ class Runner:
         self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
         trials = run.agent.readout.trials_per_update
         self.updates_per_chunk = run.chunk_episodes // trials
-        # the programs are named functions, so JAX's compile logs and profiles name them
-        def init_lane(key_data, cond):
-            return self.fns.init(jax.random.wrap_key_data(key_data), cond)
-
-        def train_chunk(state, cond):
-            return self.fns.run(state, cond, self.updates_per_chunk)
-
-        # the state is placed as the chunk returns it, so the second chunk reuses the first's program
-        self.init = jax.jit(jax.vmap(init_lane), out_shardings=lanes)
-        # several devices: a shard_map, so each device runs the loop over its own lanes with no
-        # collective inside it (the lanes are independent; under plain jit the auto-reset
-        # while_loop's predicate and its per-lane metric writes would be cross-device operations
-        # at every control step). One device: the plain vmapped program.
-        chunk = jax.vmap(train_chunk)
-        if len(devices) > 1:
-            chunk = jax.shard_map(chunk, mesh=self.mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"),
-                                  check_vma=False)
-        self.run_chunk = jax.jit(chunk, donate_argnums=0)
-
-        def evaluate(weights, reservoir, cond, key, fields):
-            keys = jax.random.split(key, run.eval_episodes)
-            summ, _, traj = jax.vmap(self.fns.episode, (None, None, None, 0))(weights, reservoir, cond, keys)
-            return summ, {k: traj[k] for k in fields}
-
+        programs = _programs(run.train_config(), self.updates_per_chunk, run.eval_episodes, tuple(devices))
+        self.fns, self.init, self.run_chunk = programs.fns, programs.init, programs.run_chunk
+        self.evaluate_keyed, self.evaluate_agents = programs.evaluate_keyed, programs.evaluate_agents
+        self.weights_finite = programs.weights_finite
         # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
         # key is an argument, not a constant, so runs that differ only in seed share the program
         self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-
-        def evaluate_keyed(state, cond, key):
-            return jax.vmap(evaluate, (0, 0, 0, None, None))(state.weights, state.reservoir, cond, key, EVAL_FIELDS)
-
-        def evaluate_agents(weights, reservoir, cond, key):
-            return jax.vmap(evaluate, (0, 0, 0, None, None))(weights, reservoir, cond, key, TRAJECTORY_FIELDS)
-
-        self.evaluate_keyed = jax.jit(evaluate_keyed)
         self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
         self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
-        # lanes given as (weights, reservoir, condition), with every per-step field a replay draws
-        self.evaluate_agents = jax.jit(evaluate_agents)
-
-        def weights_finite(state):
-            return jnp.isfinite(state.weights).all(axis=(-2, -1))
-
-        self.weights_finite = jax.jit(weights_finite)  # (lanes,) bool
 
     def grid(self, tree, n_conditions=None):
         """Host copy with the lane axis split into (condition, seed); `n_conditions` for a subset
