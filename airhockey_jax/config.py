@@ -5,7 +5,8 @@ compiled program. Quantities that vary between lanes of one program (puck start 
 encoder ranges, rule settings) live in pytrees built from them (`env.TaskParams`,
 `encoder.EncoderParams`, `readout.RuleParams`, `train.conditions_pytree`). The parts' configs come
 first, then the trainer's (`TrainConfig`) and the run's (`RunConfig`, its conditions and readout
-variants). The module imports the standard library only: a config validates without JAX or MuJoCo.
+variants). The module imports the standard library only (validation reads the physics registry's
+names, no physics code): a config validates without JAX or MuJoCo.
 Facts cited as "docs/facts.md §n" are the numbers taken from the paper and the reference environment.
 """
 
@@ -158,11 +159,12 @@ class EnvConfig:
     n_substeps: int = 20  # 1 kHz physics per 50 Hz control step
     time_limit_s: float = 2.0
     substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
-    # physics backend, a name of `physics.BACKENDS` (docs/physics.md): "jax" (MJX's JAX
-    # pipeline), "warp" (MJX's MuJoCo Warp kernels, package warp-lang), "planar" (physics/planar/:
-    # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes)
-    # or "auto" (planar on a GPU, jax elsewhere; `resolve` fixes it for a run)
-    mjx_impl: str = "auto"
+    # physics backend, a name of `physics.BACKENDS` (docs/physics.md): "planar" (physics/planar/:
+    # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes;
+    # the default on every platform: on the 2-core CPU the smoke job gives the JAX backend's
+    # results 1.2x faster, experiments/benchmarks/), "jax" (MJX's JAX pipeline) or "warp"
+    # (MJX's MuJoCo Warp kernels, package warp-lang)
+    mjx_impl: str = "planar"
     # planar physics as: "xla" (elementwise XLA ops), Pallas kernels over all lanes, one a
     # "substep" or one a "control_step" (the controller and all substeps; on a CPU kernels run in
     # Pallas's slow interpreter, for tests), or "auto" (control_step on a GPU, else xla)
@@ -170,12 +172,10 @@ class EnvConfig:
     warp_max_lanes: int = 8192  # Warp backend: lanes one program may run (its contact pool's size)
 
     def resolve(self, platform: str) -> "EnvConfig":
-        """The config with its "auto" choices made for a JAX platform ("gpu", "cpu", ...):
-        mjx_impl planar on a GPU, else jax; planar_kernel control_step on a GPU, else xla."""
-        gpu = platform == "gpu"
-        impl = ("planar" if gpu else "jax") if self.mjx_impl == "auto" else self.mjx_impl
-        kernel = ("control_step" if gpu else "xla") if self.planar_kernel == "auto" else self.planar_kernel
-        return dataclasses.replace(self, mjx_impl=impl, planar_kernel=kernel)
+        """The config with its "auto" choice made for a JAX platform ("gpu", "cpu", ...):
+        planar_kernel control_step on a GPU, else xla."""
+        kernel = ("control_step" if platform == "gpu" else "xla") if self.planar_kernel == "auto" else self.planar_kernel
+        return dataclasses.replace(self, planar_kernel=kernel)
 
     @property
     def control_dt_s(self) -> float:
@@ -193,9 +193,10 @@ class EnvConfig:
         _check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
         from airhockey_jax.physics import BACKENDS  # the registry's names only: no physics code imported
 
-        names = [repr(n) for n in ("auto", *BACKENDS)]
-        _check(self.mjx_impl == "auto" or self.mjx_impl in BACKENDS,
-               f"mjx_impl must be {', '.join(names[:-1])} or {names[-1]}, got {self.mjx_impl!r}")
+        names = [repr(n) for n in BACKENDS]
+        _check(self.mjx_impl in BACKENDS, f"mjx_impl must be {', '.join(names[:-1])} or {names[-1]}, got {self.mjx_impl!r}")
+        _check(self.mjx_impl != "planar" or self.table.fuse_static_bodies,
+               "mjx_impl=planar is written for the fused body tree: env.table.fuse_static_bodies=false needs mjx_impl=jax")
         _check(self.planar_kernel in ("auto", "xla", "substep", "control_step"),
                f"planar_kernel must be 'auto', 'xla', 'substep' or 'control_step', got {self.planar_kernel!r}")
         _check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")

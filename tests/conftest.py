@@ -3,6 +3,7 @@ import os
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
+import dataclasses
 import tempfile
 
 import jax
@@ -37,3 +38,9 @@ def env_cfg():
 @pytest.fixture(scope="package")
 def env(env_cfg):
     return AirHockeyEnv(env_cfg)
+
+
+@pytest.fixture(scope="package")
+def mjx_env(env_cfg):
+    """The default table stepped by MJX's JAX pipeline: the reference the other backends meet."""
+    return AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="jax"))

@@ -36,7 +36,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),
         ({"env": {"table": {"cone": "conical"}}}, "cone must be 'elliptic' or 'pyramidal'"),
         ({"env": {"table": {"cone": "pyramidal"}}}, "pyramidal cone needs rim_friction <= 10"),
-        ({"env": {"mjx_impl": "cuda"}}, "mjx_impl must be 'auto', 'jax', 'warp', 'planar' or 'kinematic'"),
+        ({"env": {"mjx_impl": "cuda"}}, "mjx_impl must be 'jax', 'warp', 'planar' or 'kinematic'"),
         ({"env": {"mjx_impl": "warp", "warp_max_lanes": 0}}, "warp_max_lanes must be >= 1"),
         ({"env": {"mjx_impl": "planar", "planar_kernel": "triton"}}, "planar_kernel must be"),
         ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
@@ -72,13 +72,15 @@ def test_hydra_defaults_are_the_dataclasses():
         jax.default_backend()), compilation_cache_dir=os.path.abspath(defaults.compilation_cache_dir))
 
 
-def test_auto_physics_is_planar_on_a_gpu_and_mjx_elsewhere():
+def test_default_physics_is_planar_its_kernel_chosen_by_platform():
     auto = EnvConfig()
     gpu, cpu = auto.resolve("gpu"), auto.resolve("cpu")
     assert (gpu.mjx_impl, gpu.planar_kernel) == ("planar", "control_step")
-    assert (cpu.mjx_impl, cpu.planar_kernel) == ("jax", "xla")
-    explicit = dataclasses.replace(auto, mjx_impl="planar", planar_kernel="substep")
+    assert (cpu.mjx_impl, cpu.planar_kernel) == ("planar", "xla")
+    explicit = dataclasses.replace(auto, mjx_impl="jax", planar_kernel="substep")
     assert explicit.resolve("gpu") == explicit.resolve("cpu") == explicit
+    with pytest.raises(ConfigError, match="fuse_static_bodies"):
+        dataclasses.replace(auto, table=dataclasses.replace(auto.table, fuse_static_bodies=False)).validate()
     # the sweep's run config (and so its config.yaml) names the choice made for this machine
     assert build_run_config(to_dict(RunConfig())).env == auto.resolve(jax.default_backend())
 

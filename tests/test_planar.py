@@ -84,7 +84,7 @@ def test_planar_step_is_mjx_step_in_float64(env_cfg, cone):
     np.testing.assert_allclose(qpos, ref.qpos, rtol=1e-12, atol=1e-12)
 
 
-def test_planar_env_runs_the_jax_backends_episodes(env, env_cfg):
+def test_planar_env_runs_the_jax_backends_episodes(mjx_env, env_cfg):
     """`env.mjx_impl=planar` in float32 against MJX's JAX pipeline: four launches (a lateral
     shot struck by a forward stroke at step 8, one the stroke misses, a shot straight at the
     arm, one off the far side rim) follow the same trajectories, end at the same steps with
@@ -97,7 +97,7 @@ def test_planar_env_runs_the_jax_backends_episodes(env, env_cfg):
         run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=50)
         return jax.device_get(jax.jit(jax.vmap(run))(xy, v))
 
-    a, b = episodes(env), episodes(planar_env)
+    a, b = episodes(mjx_env), episodes(planar_env)
     assert a["success"].any(-1).tolist() == [False, True, True, False]
     np.testing.assert_array_equal(b["valid"], a["valid"])
     np.testing.assert_array_equal(b["success"], a["success"])

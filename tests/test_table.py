@@ -175,7 +175,8 @@ def test_fused_static_bodies_keep_the_dynamics(env_cfg):
     """`fuse_static_bodies` merges the joint-less bodies (base, hand, ee, puck) into their parents:
     fewer tree levels for MJX, the same masses and trajectories (plain MuJoCo, arm swinging into
     a rim-bouncing puck's path, rounding-level differences only)."""
-    models = [make_model(_with_table(env_cfg, fuse_static_bodies=f)) for f in (False, True)]
+    mjx_cfg = dataclasses.replace(env_cfg, mjx_impl="jax")  # the unfused tree is MJX's and MuJoCo's, not planar's
+    models = [make_model(_with_table(mjx_cfg, fuse_static_bodies=f)) for f in (False, True)]
     assert models[1].nbody < models[0].nbody
     np.testing.assert_allclose(sum(models[1].body_mass), sum(models[0].body_mass), rtol=1e-12)
     qpos, qvel = _puck_state(0.3, 0.2, 0.4, 1.2)
