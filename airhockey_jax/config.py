@@ -264,7 +264,7 @@ class EncoderConfig:
         _check(self.velocity_range_mps is None or self.velocity_range_mps > 0, "encoder.velocity_range_mps must be positive")
 
 
-RESERVOIR_MODELS = ("adex", "none")
+RESERVOIR_MODELS = ("adex", "rate", "none")  # the names of agent.WINDOWS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -301,7 +301,9 @@ class ReservoirConfig:
     scan_unroll: int = 20  # time steps per loop iteration on the accelerator (speed only, same result)
     # "adex": the DYNAP-SE reservoir above. "none": no reservoir, the readout reads the encoder's
     # spike trains (their window counts) directly, the "does the reservoir matter?" baseline;
-    # n_neurons must then be the encoder's 6 x n_per_variable
+    # n_neurons must then be the encoder's 6 x n_per_variable. "rate": the same units, synapses
+    # and mismatch without spikes (reservoir.rate_window: each unit's LIF rate of its synaptic
+    # drive, summed over the window), the non-spiking random-feature baseline
     model: str = "adex"
 
     def window_steps(self, control_dt_s: float) -> int:

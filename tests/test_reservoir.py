@@ -5,6 +5,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from airhockey_jax.agent import reservoir as res
 from airhockey_jax.config import ReservoirConfig
@@ -126,7 +127,6 @@ def test_numpy_baseline_agent_is_the_jax_agent():
 
 def test_no_reservoir_baseline_reads_the_encoders_counts():
     """`reservoir.model=none`: the readout's input is the encoder's own window counts."""
-    import pytest
 
     from airhockey_jax.agent import encoder as enc
     from airhockey_jax.agent.agent import Agent
@@ -148,3 +148,37 @@ def test_no_reservoir_baseline_reads_the_encoders_counts():
     np.testing.assert_allclose(np.asarray(state.filtered), (1 + decay) * expected, rtol=1e-6)
     with pytest.raises(ConfigError, match="n_neurons=60"):
         AgentConfig(reservoir=ReservoirConfig(n_neurons=100, model="none")).validate()
+
+
+def test_rate_reservoir_is_the_spiking_units_rate_without_spikes():
+    """`reservoir.model=rate`: a unit's window output is the forward-Euler LIF rate of its drive,
+    1 / (t_ref + dt ln(1 - theta / x) / ln(1 - dt / tau_mem)), summed over the window (by hand:
+    x = 3 theta, tau_mem = 20 ms, t_ref = 2 ms gives 0.10096 per ms); under the same constant drive
+    the spiking unit without adaptation and feedback fires every 2 + ceil(K) steps, so the rate
+    unit is its rate with the sub-step timing smoothed; below threshold both are silent."""
+    from airhockey_jax.agent.reservoir import lif_rate_per_ms, rate_window
+
+    cfg = ReservoirConfig(n_neurons=16, feedback_gain=0.0, ahp_jump_pA=0.0, scan_unroll=1)
+    params = res.init_params(jax.random.key(0), cfg, 16)
+    one = params.replace(threshold_pA=jnp.full(16, 1000.0), tau_mem_ms=jnp.full(16, 20.0), refractory_ms=jnp.full(16, 2.0))
+    assert float(lif_rate_per_ms(jnp.float32(3000.0), jax.tree.map(lambda x: x[0], one))) == pytest.approx(0.10096, rel=1e-4)
+
+    drive = np.linspace(0.5, 6.0, 16) * np.asarray(params.threshold_pA)  # x per unit, two below threshold
+    i_syn = drive / np.asarray(params.gain_ratio)
+    decay = np.exp(-cfg.dt_ms / np.asarray(params.tau_syn_ms))
+    p = params.replace(w_in_pA=jnp.eye(16))
+    T = 400
+    in_steady = jnp.asarray(np.tile(i_syn * (1 - decay), (T, 1)), jnp.float32)  # keeps I_syn at i_syn
+    state = res.init_state(cfg).replace(i_syn_pA=jnp.asarray(i_syn, jnp.float32))
+    _, rate_counts = rate_window(state, in_steady, p, cfg)
+    _, spike_counts = res.run_window(state, in_steady, p, cfg)
+    rate_counts, spike_counts = np.asarray(rate_counts), np.asarray(spike_counts)
+
+    theta, tau, t_ref = (np.asarray(getattr(params, k)) for k in ("threshold_pA", "tau_mem_ms", "refractory_ms"))
+    above = drive > theta
+    k = np.log(1 - theta[above] / drive[above]) / np.log(1 - cfg.dt_ms / tau[above])  # steps from reset to threshold
+    np.testing.assert_allclose(rate_counts[above], T / (t_ref[above] + k), rtol=2e-3)
+    isi = np.ceil(t_ref[above]) + np.ceil(k)  # the spiking unit's interval in whole steps
+    np.testing.assert_array_equal(spike_counts[above], np.floor((T - np.ceil(k)) / isi) + 1)  # from rest
+    assert (spike_counts[above] <= rate_counts[above] + 1).all() and (rate_counts[above] <= spike_counts[above] * isi / (t_ref[above] + k) + 1).all()
+    assert not above.all() and (rate_counts[~above] == 0).all() and (spike_counts[~above] == 0).all()

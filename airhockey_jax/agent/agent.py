@@ -30,8 +30,9 @@ def encoder_counts(state: res.NeuronState, in_spikes, params: res.ReservoirParam
     return state, in_spikes.sum(0)
 
 
-# reservoir.model -> the window function (state, in_spikes (T, n_inputs), params, cfg, key) -> (state, counts)
-WINDOWS = {"adex": res.run_window, "none": encoder_counts}
+# reservoir.model (config.RESERVOIR_MODELS) -> the window function
+# (state, in_spikes (T, n_inputs), params, cfg, key) -> (state, counts)
+WINDOWS = {"adex": res.run_window, "rate": res.rate_window, "none": encoder_counts}
 
 
 @chex.dataclass

@@ -122,3 +122,32 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
 
     state, spikes = jax.lax.scan(body, state, (input_pA, noise), unroll=cfg.scan_unroll)
     return state, spikes.sum(0)
+
+
+def lif_rate_per_ms(drive_pA, params: ReservoirParams, dt_ms: float = 1.0):
+    """The firing rate (1/ms) of `neuron_step`'s membrane without feedback and adaptation under a
+    constant drive x: forward Euler from the reset I = 0 reaches the threshold theta after
+    K = ln(1 - theta / x) / ln(1 - dt / tau_mem) steps, so r(x) = 1 / (t_ref + K dt) for x > theta,
+    else 0 (K taken as a real number: the spiking unit waits ceil(K) steps)."""
+    above = drive_pA > params.threshold_pA
+    k = jnp.log(1.0 - params.threshold_pA / jnp.where(above, drive_pA, 2.0 * params.threshold_pA))
+    k = k / jnp.log(1.0 - dt_ms / params.tau_mem_ms)
+    return jnp.where(above, 1.0 / (params.refractory_ms + k * dt_ms), 0.0)
+
+
+def rate_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None):
+    """`reservoir.model=rate`: the same units without spikes, a random-feature reservoir of the
+    same size, input synapses and mismatch. The DPI synapse integrates the input as in
+    `neuron_step`; each unit's window output is its expected spike count sum_t r(x_t) dt, with
+    x = g [I_syn + I_dc]_+ and r the LIF rate `lif_rate_per_ms` (no adaptation, positive feedback
+    or noise): in_spikes (T, n_inputs) -> (state, counts (N,), real-valued)."""
+    del key
+    input_pA = in_spikes @ params.w_in_pA.T
+    decay = jnp.exp(-cfg.dt_ms / params.tau_syn_ms)
+
+    def body(i_syn, i_in):
+        i_syn = i_syn * decay + i_in
+        return i_syn, lif_rate_per_ms(params.gain_ratio * jax.nn.relu(i_syn + cfg.dc_pA), params, cfg.dt_ms) * cfg.dt_ms
+
+    i_syn, counts = jax.lax.scan(body, state.i_syn_pA, input_pA, unroll=cfg.scan_unroll)
+    return state.replace(i_syn_pA=i_syn), counts.sum(0)
