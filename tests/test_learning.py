@@ -22,15 +22,12 @@ def test_learning_improves_on_the_stationary_puck():
     fns = make_train(run.train_config())
     cond = _cond(conditions_pytree(run), 0)
     keys = jax.random.split(jax.random.key(42), run.n_seeds)
-    init = jax.vmap(fns.init, (0, None))(keys, cond)
+    init = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
     final, metrics = jax.jit(jax.vmap(fns.train, (0, None)))(keys, cond)
-
-    def evaluate(state):
-        eval_keys = jax.random.split(jax.random.key(7), 16)
-        ep = lambda st: jax.vmap(fns.episode, (None, None, None, 0))(st.weights, st.reservoir, cond, eval_keys)[0]
-        return jax.device_get(jax.jit(jax.vmap(ep))(state))
-
-    before, after = evaluate(init), evaluate(final)
+    eval_keys = jax.random.split(jax.random.key(7), 16)
+    ep = lambda st: jax.vmap(fns.episode, (None, None, None, 0))(st.weights, st.reservoir, cond, eval_keys)[0]
+    evaluate = jax.jit(jax.vmap(ep))  # one program for both states
+    before, after = jax.device_get(evaluate(init)), jax.device_get(evaluate(final))
     assert after["success"].mean() >= 0.9
     assert after["success"].mean() >= before["success"].mean() + 0.25
     assert after["length"].mean() <= 0.8 * before["length"].mean()

@@ -5,12 +5,17 @@ import subprocess
 import sys
 import textwrap
 
+import jax
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 SCRIPT = textwrap.dedent(
     """
     import sys, jax
     sys.path.insert(0, {tests!r})
+    jax.config.update("jax_compilation_cache_dir", {cache!r})  # the test run's cache (conftest.py)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     from tiny import tiny_run
     from airhockey_jax.runner import Runner
     from airhockey_jax.sweep import execute
@@ -29,7 +34,7 @@ SCRIPT = textwrap.dedent(
 def test_sharded_run_equals_single_device(tmp_path):
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
     a, b = tmp_path / "one", tmp_path / "four"
-    code = SCRIPT.format(tests=os.path.join(ROOT, "tests"))
+    code = SCRIPT.format(tests=os.path.join(ROOT, "tests"), cache=jax.config.jax_compilation_cache_dir)
     proc = subprocess.run([sys.executable, "-c", code, str(a), str(b)], env=env, cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
     rows_a = (a / "episodes.csv").read_text().splitlines()
