@@ -383,6 +383,23 @@ class AgentConfig:
 
 # ------------------------------------------------------------------ the trainer and the run
 @dataclasses.dataclass(frozen=True)
+class MlpBaselineConfig:
+    """The policy-gradient baseline (`mlp_baseline.py`): a small MLP on the six raw observations,
+    scaled to [-1, 1] by the condition's encoder ranges, trained by REINFORCE with a running-mean
+    return baseline and Adam; the eligibility trace's decay and the trials per update are the
+    readout's (`agent.readout.gamma`, `trials_per_update`), so the episodes compare one to one."""
+
+    hidden: Tuple[int, ...] = (64, 64)  # tanh layers between the 6 inputs and the 2 logits
+    learning_rate: float = 1e-3  # Adam's step
+    baseline_rate: float = 0.1  # b <- b + rate (mean return of the update - b)
+
+    def validate(self) -> None:
+        _check(all(h >= 1 for h in self.hidden), f"mlp.hidden sizes must be >= 1, got {list(self.hidden)}")
+        _check(self.learning_rate > 0, f"mlp.learning_rate must be positive, got {self.learning_rate}")
+        _check(0 <= self.baseline_rate <= 1, f"mlp.baseline_rate must be in [0, 1], got {self.baseline_rate}")
+
+
+@dataclasses.dataclass(frozen=True)
 class SensorConfig:
     """Static: the longest delay any lane uses (the history kept) and whether any lane is noisy."""
 

@@ -1,0 +1,209 @@
+"""The policy-gradient baseline at equal episodes: a small MLP policy on the six raw observations.
+
+    x = 2 (clip(obs, lo, hi) - lo) / (hi - lo) - 1        (the condition's encoder ranges)
+    pi(a | x) = softmax(W_L tanh(... tanh(W_1 x + b_1) ...) + b_L)
+    G = sum_t r^t e^t,  e^t = gamma e^(t-1) + grad_theta(-log pi(a^t | x^t))   (Eq. 1's estimator)
+    G <- G - b sum_t grad_theta(-log pi(a^t | x^t))                              (REINFORCE baseline)
+
+summed over the update's trials and applied by Adam; b is the running mean of the episodes'
+returns. Eq. 1's estimator with the reservoir's features replaced by an MLP on the observation:
+REINFORCE with the discounted reward to go and a baseline. The environment, conditions, seeds,
+update schedule (two trials per update) and statistics are the sweep's.
+
+    python -m airhockey_jax.mlp_baseline +experiment=fidelity_screen mlp.learning_rate=1e-3 hydra.run.dir=DIR
+
+takes the sweep's overrides (the run's conditions, seeds, episodes, env) and `mlp.*`
+(`config.MlpBaselineConfig`; default directory outputs/<name>_mlp); it runs all lanes (conditions x seeds) as one program, without
+chunks or checkpoints, and writes `summary.json`, `episodes.csv` and `fig2c_learning_curves.png`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from typing import Callable, NamedTuple
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from airhockey_jax import results
+from airhockey_jax.config import ConfigError, EnvConfig, MlpBaselineConfig, ReadoutConfig, RunConfig
+from airhockey_jax.env import AirHockeyEnv
+from airhockey_jax.train import Condition, Tally, conditions_pytree
+
+N_ACTIONS = 2
+
+
+@chex.dataclass
+class MlpState:
+    params: list  # [(W (n_in, n_out), b (n_out,)), ...] per layer
+    opt_state: optax.OptState
+    key: jnp.ndarray
+    baseline: jnp.ndarray  # () running mean of the episode return
+
+
+class MlpFns(NamedTuple):
+    init: Callable  # key -> MlpState
+    train: Callable  # (key, condition) -> (state, metrics (n_updates, trials) by Tally field)
+    episode: Callable  # (params, condition, key, greedy=False) -> (Tally, (G, sum_t g^t), trajectory)
+
+
+def init_params(key, sizes) -> list:
+    """LeCun-normal weights, zero biases, for layer sizes (6, *hidden, 2)."""
+    keys = jax.random.split(key, len(sizes) - 1)
+    return [(jax.random.normal(k, (a, b)) / math.sqrt(a), jnp.zeros(b)) for k, a, b in zip(keys, sizes[:-1], sizes[1:])]
+
+
+def log_policy(params, x):
+    """log pi(. | x) (2,) of the MLP: tanh hidden layers, linear logits."""
+    h = x
+    for w, b in params[:-1]:
+        h = jnp.tanh(h @ w + b)
+    w, b = params[-1]
+    return jax.nn.log_softmax(h @ w + b)
+
+
+def features(obs, lo, hi):
+    """The observation scaled to [-1, 1] by the encoder's ranges (values outside them clipped)."""
+    return 2.0 * (jnp.clip(obs, lo, hi) - lo) / (hi - lo) - 1.0
+
+
+def make_train(env_cfg: EnvConfig, cfg: MlpBaselineConfig, readout: ReadoutConfig, n_episodes: int) -> MlpFns:
+    cfg.validate()
+    env = AirHockeyEnv(env_cfg)
+    n_steps, k = env_cfg.max_steps, readout.trials_per_update
+    n_updates = n_episodes // k
+    optimizer = optax.adam(cfg.learning_rate)
+    sizes = (6, *cfg.hidden, N_ACTIONS)
+
+    def init(key) -> MlpState:
+        k_p, k_run = jax.random.split(key)
+        params = init_params(k_p, sizes)
+        return MlpState(params=params, opt_state=optimizer.init(params), key=k_run, baseline=jnp.zeros(()))
+
+    def episode(params, condition: Condition, key, greedy: bool = False):
+        k_reset, k_steps = jax.random.split(key)
+        obs, env_state = env.reset(k_reset, condition.task)
+        zeros = jax.tree.map(jnp.zeros_like, params)
+        tally = Tally(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
+                      nan_step=jnp.full((), -1, jnp.int32), p_forward_sum=jnp.zeros(()))
+
+        def step(carry, t):
+            env_state, obs, trace, G, g_sum, ended, tl = carry
+            x = features(obs, condition.encoder.lo, condition.encoder.hi)
+            logp = log_policy(params, x)
+            action = jnp.where(greedy, jnp.argmax(logp), jax.random.categorical(jax.random.fold_in(k_steps, t), logp))
+            g = jax.grad(lambda p: -log_policy(p, x)[action])(params)
+            obs2, env2, reward, done, info = env.step(env_state, action)
+            live = ~ended
+            g = jax.tree.map(lambda v: jnp.where(live, v, 0.0), g)
+            reward = jnp.where(live, reward, 0.0)
+            trace = jax.tree.map(lambda e, v: jnp.where(live, readout.gamma * e + v, e), trace, g)
+            G = jax.tree.map(lambda a, e: a + reward * e, G, trace)
+            g_sum = jax.tree.map(jnp.add, g_sum, g)
+            first_bad = live & ~info["finite"] & (tl.nan_step < 0)
+            pi = jnp.exp(logp)
+            tl = Tally(success=tl.success | (info["success"] & live), ret=tl.ret + reward,
+                       length=tl.length + live.astype(jnp.int32),
+                       nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl.nan_step),
+                       p_forward_sum=tl.p_forward_sum + jnp.where(live, pi[1], 0.0))
+            keep = lambda new, old: jnp.where(live, new, old)
+            carry = (jax.tree.map(keep, env2, env_state), keep(obs2, obs), trace, G, g_sum, ended | done, tl)
+            return carry, dict(x=x, action=action, reward=reward, valid=live)
+
+        carry0 = (env_state, obs, zeros, zeros, zeros, jnp.zeros((), bool), tally)
+        last, traj = jax.lax.scan(step, carry0, jnp.arange(n_steps))
+        return last[6], (last[3], last[4]), traj
+
+    def update(state: MlpState, condition: Condition):
+        key, k_ep = jax.random.split(state.key)
+        summary, (G, g_sum), _ = jax.vmap(episode, (None, None, 0))(state.params, condition, jax.random.split(k_ep, k))
+        G = jax.tree.map(lambda a, e: (a - state.baseline * e).sum(0), G, g_sum)
+        updates, opt_state = optimizer.update(G, state.opt_state, state.params)
+        baseline = state.baseline + cfg.baseline_rate * (summary.ret.mean() - state.baseline)
+        return state.replace(params=optax.apply_updates(state.params, updates), opt_state=opt_state, key=key,
+                             baseline=baseline), summary
+
+    def train(key, condition: Condition):
+        state, metrics = jax.lax.scan(lambda s, _: update(s, condition), init(key), None, length=n_updates)
+        return state, dict(metrics.items())
+
+    return MlpFns(init=init, train=train, episode=episode)
+
+
+def decision_flops(cfg: MlpBaselineConfig) -> int:
+    """Multiply-adds x 2 of one decision's forward pass (6 -> hidden -> 2)."""
+    sizes = (6, *cfg.hidden, N_ACTIONS)
+    return sum(2 * a * b for a, b in zip(sizes[:-1], sizes[1:]))
+
+
+def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> dict:
+    """Every condition x seed of `run_cfg` as one program; writes the run's tables and figure."""
+    t0 = time.perf_counter()
+    fns = make_train(run_cfg.env, cfg, run_cfg.agent.readout, run_cfg.n_episodes)
+    conds = conditions_pytree(run_cfg)
+    keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run_cfg.seed), s))(jnp.arange(run_cfg.n_seeds))
+    lanes = jax.jit(jax.vmap(jax.vmap(fns.train, (0, None)), (None, 0)))  # (conditions, seeds)
+    _, metrics = jax.device_get(lanes(keys, conds))
+    C, S = len(run_cfg.conditions), run_cfg.n_seeds
+    grid = {k: np.asarray(v).reshape(C, S, -1) for k, v in metrics.items()}
+    bad = np.argwhere(grid["nan_step"] >= 0)
+    if bad.size:
+        c, s, e = bad[0]
+        raise RuntimeError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
+                           "nothing was written")
+    names = [c.name for c in run_cfg.conditions]
+    summary = {"baseline": "mlp_policy_gradient", "mlp": dataclasses.asdict(cfg), "decision_flops": decision_flops(cfg),
+               "conditions": results.summarize(names, grid["success"]), "wall_s": time.perf_counter() - t0}
+    os.makedirs(out_dir, exist_ok=True)
+    results.atomic_write(os.path.join(out_dir, "episodes.csv"), results.episodes_csv(names, grid))
+    panels = [c.panel or run_cfg.name for c in run_cfg.conditions]
+    results.plot_learning_curves(names, panels, grid["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
+    results.atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
+    for name, c in summary["conditions"].items():
+        log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"
+            f"{c['final_success_iqr'][1]:.2f}), episodes to 90 % {c['episodes_to_90pct']}")
+    return summary
+
+
+def main(argv=None) -> None:
+    from airhockey_jax.experiment import build_run_config, compose, from_dict
+
+    argv = sys.argv[1:] if argv is None else argv
+    mlp = [a for a in argv if a.startswith("mlp.")]
+    try:
+        data = {}
+        for item in mlp:
+            key, _, value = item[4:].partition("=")
+            data[key] = _value(value)
+        cfg = from_dict(MlpBaselineConfig, data, "mlp")
+        cfg.validate()
+        tree, out_dir = compose([a for a in argv if not a.startswith("mlp.")])
+        run_cfg = build_run_config(tree)
+        if not any(a.startswith("hydra.run.dir=") for a in argv):
+            out_dir += "_mlp"  # beside, never into, the sweep's own directory of the same name
+    except ConfigError as e:
+        print(f"configuration error: {e}", file=sys.stderr)
+        sys.exit(2)
+    print(f"mlp baseline: {len(run_cfg.conditions)} condition(s) x {run_cfg.n_seeds} seed(s) x {run_cfg.n_episodes} "
+          f"episodes, hidden {list(cfg.hidden)}, {run_cfg.env.mjx_impl} physics; writing to {out_dir}", flush=True)
+    run(run_cfg, cfg, out_dir)
+
+
+def _value(text: str):
+    """A command-line value: JSON where it parses (1e-3, 64, true, [64, 64]), else the text."""
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+if __name__ == "__main__":
+    main()
