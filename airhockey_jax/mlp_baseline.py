@@ -160,7 +160,8 @@ def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> 
         raise RuntimeError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
                            "nothing was written")
     names = [c.name for c in run_cfg.conditions]
-    summary = {"baseline": "mlp_policy_gradient", "mlp": dataclasses.asdict(cfg), "decision_flops": decision_flops(cfg),
+    summary = {"name": run_cfg.name, "baseline": "mlp_policy_gradient", "n_seeds": S, "n_episodes": run_cfg.n_episodes,
+               "physics": run_cfg.env.mjx_impl, "mlp": dataclasses.asdict(cfg), "decision_flops": decision_flops(cfg),
                "conditions": results.summarize(names, grid["success"]), "wall_s": time.perf_counter() - t0}
     os.makedirs(out_dir, exist_ok=True)
     results.atomic_write(os.path.join(out_dir, "episodes.csv"), results.episodes_csv(names, grid))
