@@ -481,6 +481,9 @@ class ConditionConfig:
     sensor_position_noise_m: float = 0.0
     sensor_velocity_noise_mps: float = 0.0
     sensor_delay_steps: int = 0
+    # this condition's reservoir device mismatch (a lane value: the same draws, scaled); None:
+    # agent.reservoir.mismatch_cv
+    mismatch_cv: Optional[float] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -556,6 +559,8 @@ class RunConfig:
                 readout_of(self.agent.readout, c).validate()
             except ConfigError as e:
                 raise ConfigError(f"condition {c.name!r}: {e}") from None
+            if c.mismatch_cv is not None and c.mismatch_cv < 0:
+                raise ConfigError(f"condition {c.name!r}: mismatch_cv must be >= 0, got {c.mismatch_cv}")
             if min(c.sensor_position_noise_m, c.sensor_velocity_noise_mps, c.sensor_delay_steps) < 0:
                 raise ConfigError(f"condition {c.name!r}: sensor noise and delay must be >= 0, got "
                                   f"{c.sensor_position_noise_m} m, {c.sensor_velocity_noise_mps} m/s, "

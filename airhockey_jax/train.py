@@ -48,6 +48,7 @@ class Condition:
     encoder: enc.EncoderParams
     rule: ro.RuleParams
     sensor: sensor_lib.SensorParams
+    mismatch_cv: jnp.ndarray  # () the reservoir's device mismatch (lane value)
 
 
 def conditions_pytree(run: RunConfig) -> Condition:
@@ -59,7 +60,8 @@ def conditions_pytree(run: RunConfig) -> Condition:
                                                math.radians(c.heading_deg)),
                        rule=ro.rule_params(readout_of(run.agent.readout, c)),
                        sensor=sensor_lib.make_params(c.sensor_position_noise_m, c.sensor_velocity_noise_mps,
-                                                     c.sensor_delay_steps))
+                                                     c.sensor_delay_steps),
+                       mismatch_cv=jnp.float32(run.agent.reservoir.mismatch_cv if c.mismatch_cv is None else c.mismatch_cv))
              for c in run.conditions]
     return jax.tree.map(lambda *xs: jnp.stack(xs), *conds)
 
@@ -127,10 +129,10 @@ def make_train(cfg: TrainConfig) -> TrainFns:
     n_steps = cfg.env.max_steps
 
     def init(key, condition: Condition) -> TrainState:
-        del condition
         k_res, k_w, k_run = jax.random.split(key, 3)
         weights = agent.init_weights(k_w)
-        return TrainState(weights=weights, opt_state=optimizer.init(weights), reservoir=agent.init_reservoir(k_res), key=k_run,
+        reservoir = agent.init_reservoir(k_res, condition.mismatch_cv)
+        return TrainState(weights=weights, opt_state=optimizer.init(weights), reservoir=reservoir, key=k_run,
                           updates_done=jnp.zeros((), jnp.int32), baseline=jnp.zeros((), jnp.float32))
 
     def trial_start(key, condition: Condition, weights, reservoir: res.ReservoirParams):

@@ -235,3 +235,24 @@ def test_sensor_noise_and_delay_reach_the_agent():
     err = (n["seen"] - before)[valid]
     np.testing.assert_array_equal(err[:, 4:], 0.0)  # the end effector's position is exact
     assert 0.3 < err[:, :2].std() / 0.01 < 3 and 0.3 < err[:, 2:4].std() / 0.05 < 3
+
+
+def test_mismatch_is_a_lane_value():
+    """A condition's `mismatch_cv` reaches its lanes' reservoirs: each lane's draw is the static
+    `reservoir.mismatch_cv` of that value (to float32 rounding: batched, XLA fuses the scaling
+    differently), 0 gives identical neurons, and a condition without one takes the run's."""
+    run = tiny_run(conditions=(ConditionConfig(name="flat", mismatch_cv=0.0), ConditionConfig(name="wide", mismatch_cv=0.5),
+                               ConditionConfig(name="default")))
+    fns = make_train(run.train_config())
+    key = jax.random.key(5)
+    lanes = jax.jit(jax.vmap(fns.init, (None, 0)))(key, conditions_pytree(run)).reservoir
+    k_res = jax.random.split(key, 3)[0]  # the reservoir's key, as init splits it
+    for c, cv in enumerate((0.0, 0.5, run.agent.reservoir.mismatch_cv)):
+        lane = jax.tree.map(lambda x: x[c], lanes)
+        static = res.init_params(k_res, dataclasses.replace(run.agent.reservoir, mismatch_cv=cv), 60)
+        for got, want in zip(jax.tree.leaves(lane), jax.tree.leaves(static)):
+            np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-6)
+    tau = np.asarray(lanes.tau_mem_ms)
+    assert np.ptp(tau[0]) == 0 and np.std(tau[1]) > np.std(tau[2]) > 0
+    with pytest.raises(ConfigError, match="mismatch_cv must be >= 0"):
+        tiny_run(conditions=(ConditionConfig(mismatch_cv=-0.1),)).validate()

@@ -52,9 +52,10 @@ class Agent:
         self.n_inputs = N_OBS * cfg.encoder.n_per_variable
         self.window = WINDOWS[cfg.reservoir.model]
 
-    def init_reservoir(self, key) -> res.ReservoirParams:
-        """A reservoir: its neurons' mismatched parameters and fixed random input synapses."""
-        return res.init_params(key, self.cfg.reservoir, self.n_inputs)
+    def init_reservoir(self, key, mismatch_cv=None) -> res.ReservoirParams:
+        """A reservoir: its neurons' mismatched parameters and fixed random input synapses
+        (`mismatch_cv`: the lane's device mismatch, default `reservoir.mismatch_cv`)."""
+        return res.init_params(key, self.cfg.reservoir, self.n_inputs, mismatch_cv)
 
     def init_weights(self, key) -> jnp.ndarray:
         """Readout weights (N, 2)."""

@@ -48,8 +48,10 @@ class NeuronState:
     refractory_left_ms: jnp.ndarray
 
 
-def init_params(key, cfg: ReservoirConfig, n_inputs: int) -> ReservoirParams:
-    """Draw the input synapses and the per-neuron mismatch of one reservoir seed."""
+def init_params(key, cfg: ReservoirConfig, n_inputs: int, mismatch_cv=None) -> ReservoirParams:
+    """Draw the input synapses and the per-neuron mismatch of one reservoir seed; `mismatch_cv`
+    (a lane value, may be traced) replaces `cfg.mismatch_cv`, the same draws scaled."""
+    cv = cfg.mismatch_cv if mismatch_cv is None else mismatch_cv
     n = cfg.n_neurons
     k_conn, k_mult, k_mis = jax.random.split(key, 3)
     fan_in = min(cfg.fan_in, n_inputs)
@@ -62,7 +64,7 @@ def init_params(key, cfg: ReservoirConfig, n_inputs: int) -> ReservoirParams:
         mult = jnp.clip(fan_in - before, 0.0, mult)
     conn = jnp.zeros((n, n_inputs)).at[jnp.arange(n)[:, None], order].set(mult)
     keys = jax.random.split(k_mis, 7)
-    mis = lambda k, v: v * jnp.clip(1.0 + cfg.mismatch_cv * jax.random.normal(k, (n,)), 0.1, None)
+    mis = lambda k, v: v * jnp.clip(1.0 + cv * jax.random.normal(k, (n,)), 0.1, None)
     return ReservoirParams(
         w_in_pA=conn * mis(keys[0], cfg.weight_pA)[:, None],
         tau_mem_ms=mis(keys[1], cfg.tau_mem_ms),
