@@ -118,6 +118,8 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
     `variant`: the run's readout variant to report; its conditions `<name>@<variant>` are
     reported under their plain names (so the paper's figures line up with them).
     `compilation_cache`: use the run's persistent compilation cache (a process-wide JAX setting)."""
+    from airhockey_jax.runner import layout
+
     if profile_episodes < 1:
         raise ConfigError(f"profile_episodes must be >= 1, got {profile_episodes}")
     run, runner, fresh, state, metrics = load_run(run_dir, compilation_cache)
@@ -141,7 +143,7 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
         wall_s = json.load(open(os.path.join(run_dir, "summary.json")))["wall_s"]
     rules = {n: to_dict(readout_of(run.agent.readout, run.conditions[c])) for c, n in zip(idx, names)}
     extra = {"run_dir": os.path.normpath(run_dir), "variant": variant, "readout": rules}
-    summary = results.write_all(sub_run, out_dir, pick(metrics), before, after, wall_s=wall_s, gzip_episodes=True,
+    summary = results.write_all(layout(sub_run), out_dir, pick(metrics), before, after, wall_s=wall_s, gzip_episodes=True,
                                 extra=extra)
     hi = max(c.speed_max_mps for c in sub_run.conditions)
     bins = np.round(np.arange(0.0, hi + 0.1 + 1e-9, 0.1), 2)

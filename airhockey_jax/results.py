@@ -7,6 +7,7 @@ import gzip
 import io
 import json
 import os
+from typing import NamedTuple
 
 import numpy as np
 
@@ -208,16 +209,31 @@ def plot_policy(names, before, after, dt_s, path):
     os.replace(tmp, path)
 
 
-def write_all(run, out_dir, metrics, before, after, wall_s, write=True, gzip_episodes=False, extra=None) -> dict:
+class Layout(NamedTuple):
+    """What a run's tables and figures name and read: the run, its conditions (lane-major order)
+    and their Fig. 2c panels, and the task's control step and contact distance."""
+
+    name: str
+    n_seeds: int
+    n_episodes: int
+    n_neurons: int
+    conditions: tuple  # names
+    panels: tuple  # a Fig. 2c panel per condition
+    control_dt_s: float
+    contact_distance_m: float
+
+
+def write_all(layout: Layout, out_dir, metrics, before, after, wall_s, write=True, gzip_episodes=False,
+              extra=None) -> dict:
     """The run's summary (and, with `write`, its files); `extra`: more summary entries."""
-    names = [c.name for c in run.conditions]
+    names = list(layout.conditions)
     before_summ, before_traj = before
     after_summ, after_traj = after
     summary = {
-        "name": run.name,
-        "n_seeds": run.n_seeds,
-        "n_episodes": run.n_episodes,
-        "n_neurons": run.agent.reservoir.n_neurons,
+        "name": layout.name,
+        "n_seeds": layout.n_seeds,
+        "n_episodes": layout.n_episodes,
+        "n_neurons": layout.n_neurons,
         "wall_s": round(float(wall_s), 2),
         "conditions": summarize(names, metrics["success"]),
         "evaluation": {
@@ -228,9 +244,8 @@ def write_all(run, out_dir, metrics, before, after, wall_s, write=True, gzip_epi
             for c, name in enumerate(names)
         },
     }
-    contact_m = run.env.reward.contact_distance_m
     summary["policy"] = {  # Fig. 2a/b as numbers
-        name: {when: policy_statistics({k: traj[k][c] for k in traj}, run.env.control_dt_s, contact_m)
+        name: {when: policy_statistics({k: traj[k][c] for k in traj}, layout.control_dt_s, layout.contact_distance_m)
                for when, traj in (("before", before_traj), ("after", after_traj))}
         for c, name in enumerate(names)
     }
@@ -243,7 +258,6 @@ def write_all(run, out_dir, metrics, before, after, wall_s, write=True, gzip_epi
     episodes = "episodes.csv.gz" if gzip_episodes else "episodes.csv"
     atomic_write(os.path.join(out_dir, episodes), episodes_csv(names, metrics), compress=gzip_episodes)
     atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
-    panels = [c.panel or run.name for c in run.conditions]
-    plot_learning_curves(names, panels, metrics["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
-    plot_policy(names, before_traj, after_traj, run.env.control_dt_s, os.path.join(out_dir, "fig2ab_policy.png"))
+    plot_learning_curves(names, list(layout.panels), metrics["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
+    plot_policy(names, before_traj, after_traj, layout.control_dt_s, os.path.join(out_dir, "fig2ab_policy.png"))
     return summary

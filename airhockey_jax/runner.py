@@ -15,6 +15,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from airhockey_jax.config import ConfigError, RunConfig, TrainConfig
+from airhockey_jax.results import Layout
 from airhockey_jax.train import TrainFns, conditions_pytree, make_train
 
 
@@ -134,6 +135,14 @@ class Runner:
         of whole conditions' lanes (default: all of the run's)."""
         C, S = n_conditions or len(self.run.conditions), self.run.n_seeds
         return jax.tree.map(lambda x: np.asarray(x).reshape(C, S, *np.shape(x)[1:]), _fetch(tree))
+
+
+def layout(run: RunConfig) -> Layout:
+    """The names, panels and task constants the run's tables and figures read (`results`)."""
+    return Layout(name=run.name, n_seeds=run.n_seeds, n_episodes=run.n_episodes, n_neurons=run.agent.reservoir.n_neurons,
+                  conditions=tuple(c.name for c in run.conditions),
+                  panels=tuple(c.panel or run.name for c in run.conditions), control_dt_s=run.env.control_dt_s,
+                  contact_distance_m=run.env.reward.contact_distance_m)
 
 
 def _fetch(tree):

@@ -32,7 +32,7 @@ from airhockey_jax.logger import NullLogger, chunk_scalars, make_logger
 from airhockey_jax.checkpoint import empty_metrics, restore_latest, to_saveable
 from airhockey_jax.config import ConfigError, RunConfig
 from airhockey_jax.experiment import build_run_config, compose, to_dict
-from airhockey_jax.runner import LearningError, PhysicsError, Runner, check_memory
+from airhockey_jax.runner import LearningError, PhysicsError, Runner, check_memory, layout
 
 
 def _fmt(seconds: float) -> str:
@@ -123,7 +123,7 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
 
     after = runner.grid(runner.evaluate(state))
     wall_s = wall_before + time.time() - t0
-    summary = results.write_all(run, out_dir, metrics, before, after, wall_s=wall_s, write=lead,
+    summary = results.write_all(layout(run), out_dir, metrics, before, after, wall_s=wall_s, write=lead,
                                 extra={"startup_s": round(startup_s, 2)})
     for name, c in summary["conditions"].items():
         ev = summary["evaluation"][name]
