@@ -36,6 +36,7 @@ import optax
 from airhockey_jax import results
 from airhockey_jax.config import ConfigError, EnvConfig, MlpBaselineConfig, ReadoutConfig, RunConfig
 from airhockey_jax.env import AirHockeyEnv
+from airhockey_jax.runner import PhysicsError, layout, seed_keys
 from airhockey_jax.train import Condition, Tally, conditions_pytree
 
 N_ACTIONS = 2
@@ -92,8 +93,7 @@ def make_train(env_cfg: EnvConfig, cfg: MlpBaselineConfig, readout: ReadoutConfi
         k_reset, k_steps = jax.random.split(key)
         obs, env_state = env.reset(k_reset, condition.task)
         zeros = jax.tree.map(jnp.zeros_like, params)
-        tally = Tally(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
-                      nan_step=jnp.full((), -1, jnp.int32), p_forward_sum=jnp.zeros(()))
+        tally = Tally.start()
 
         def step(carry, t):
             env_state, obs, trace, G, g_sum, ended, tl = carry
@@ -108,12 +108,7 @@ def make_train(env_cfg: EnvConfig, cfg: MlpBaselineConfig, readout: ReadoutConfi
             trace = jax.tree.map(lambda e, v: jnp.where(live, readout.gamma * e + v, e), trace, g)
             G = jax.tree.map(lambda a, e: a + reward * e, G, trace)
             g_sum = jax.tree.map(jnp.add, g_sum, g)
-            first_bad = live & ~info["finite"] & (tl.nan_step < 0)
-            pi = jnp.exp(logp)
-            tl = Tally(success=tl.success | (info["success"] & live), ret=tl.ret + reward,
-                       length=tl.length + live.astype(jnp.int32),
-                       nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl.nan_step),
-                       p_forward_sum=tl.p_forward_sum + jnp.where(live, pi[1], 0.0))
+            tl = tl.count(t, live, reward, info, jnp.exp(logp[1]))
             keep = lambda new, old: jnp.where(live, new, old)
             carry = (jax.tree.map(keep, env2, env_state), keep(obs2, obs), trace, G, g_sum, ended | done, tl)
             return carry, dict(x=x, action=action, reward=reward, valid=live)
@@ -149,7 +144,7 @@ def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> 
     t0 = time.perf_counter()
     fns = make_train(run_cfg.env, cfg, run_cfg.agent.readout, run_cfg.n_episodes)
     conds = conditions_pytree(run_cfg)
-    keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run_cfg.seed), s))(jnp.arange(run_cfg.n_seeds))
+    keys = seed_keys(run_cfg)  # the sweep's reservoir-seed keys, one per seed
     lanes = jax.jit(jax.vmap(jax.vmap(fns.train, (0, None)), (None, 0)))  # (conditions, seeds)
     _, metrics = jax.device_get(lanes(keys, conds))
     C, S = len(run_cfg.conditions), run_cfg.n_seeds
@@ -157,16 +152,15 @@ def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> 
     bad = np.argwhere(grid["nan_step"] >= 0)
     if bad.size:
         c, s, e = bad[0]
-        raise RuntimeError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
+        raise PhysicsError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
                            "nothing was written")
-    names = [c.name for c in run_cfg.conditions]
+    names = list(layout(run_cfg).conditions)
     summary = {"name": run_cfg.name, "baseline": "mlp_policy_gradient", "n_seeds": S, "n_episodes": run_cfg.n_episodes,
                "physics": run_cfg.env.mjx_impl, "mlp": dataclasses.asdict(cfg), "decision_flops": decision_flops(cfg),
                "conditions": results.summarize(names, grid["success"]), "wall_s": time.perf_counter() - t0}
     os.makedirs(out_dir, exist_ok=True)
     results.atomic_write(os.path.join(out_dir, "episodes.csv"), results.episodes_csv(names, grid))
-    panels = [c.panel or run_cfg.name for c in run_cfg.conditions]
-    results.plot_learning_curves(names, panels, grid["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
+    results.plot_learning_curves(names, list(layout(run_cfg).panels), grid["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
     results.atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
     for name, c in summary["conditions"].items():
         log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"
@@ -180,11 +174,7 @@ def main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     mlp = [a for a in argv if a.startswith("mlp.")]
     try:
-        data = {}
-        for item in mlp:
-            key, _, value = item[4:].partition("=")
-            data[key] = _value(value)
-        cfg = from_dict(MlpBaselineConfig, data, "mlp")
+        cfg = from_dict(MlpBaselineConfig, _parse(mlp), "mlp")
         cfg.validate()
         tree, out_dir = compose([a for a in argv if not a.startswith("mlp.")])
         run_cfg = build_run_config(tree)
@@ -198,12 +188,17 @@ def main(argv=None) -> None:
     run(run_cfg, cfg, out_dir)
 
 
-def _value(text: str):
-    """A command-line value: JSON where it parses (1e-3, 64, true, [64, 64]), else the text."""
+def _parse(overrides) -> dict:
+    """`mlp.KEY=VALUE` overrides -> {KEY: value}, values read by Hydra's override grammar (the
+    sweep's: 1e-3, 64, true, [64, 64])."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
     try:
-        return json.loads(text)
-    except ValueError:
-        return text
+        parsed = OverridesParser.create().parse_overrides(list(overrides))
+    except HydraException as e:
+        raise ConfigError(" ".join(str(e).split())) from None
+    return {o.key_or_group[len("mlp."):]: o.value() for o in parsed}
 
 
 if __name__ == "__main__":

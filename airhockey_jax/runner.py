@@ -40,6 +40,7 @@ class Programs(NamedTuple):
     """A run's jitted programs over the lane axis (see `Runner`)."""
 
     fns: TrainFns
+    lanes: NamedSharding  # the lane axis over the devices' 1-D mesh
     init: Callable  # (key data (L, ...), conditions) -> TrainState (L lanes)
     run_chunk: Callable  # (state, conditions) -> (state, per-episode metrics); donates the state
     evaluate_keyed: Callable  # (state, conditions, key) -> (episode summaries, EVAL_FIELDS per step)
@@ -88,7 +89,7 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
         return jnp.isfinite(state.weights).all(axis=(-2, -1))
 
     # the state is placed as the chunk returns it, so the second chunk reuses the first's program
-    return Programs(fns=fns, init=jax.jit(jax.vmap(init_lane), out_shardings=lanes),
+    return Programs(fns=fns, lanes=lanes, init=jax.jit(jax.vmap(init_lane), out_shardings=lanes),
                     run_chunk=jax.jit(chunk, donate_argnums=0), evaluate_keyed=jax.jit(evaluate_keyed),
                     evaluate_agents=jax.jit(evaluate_agents), weights_finite=jax.jit(weights_finite))
 
@@ -112,15 +113,13 @@ class Runner:
         if self.n_lanes % len(devices):
             raise ConfigError(f"{C} condition(s) x {S} seed(s) = {self.n_lanes} lanes do not divide over "
                               f"{len(devices)} devices; change n_seeds or set n_devices")
-        self.mesh = Mesh(np.array(devices), ("lanes",))
-        lanes = NamedSharding(self.mesh, P("lanes"))
-        place = lambda tree: jax.device_put(tree, lanes)
+        self.updates_per_chunk = run.chunk_episodes // run.agent.readout.trials_per_update
+        programs = _programs(run.train_config(), self.updates_per_chunk, run.eval_episodes, tuple(devices))
+        self.mesh = programs.lanes.mesh
+        place = lambda tree: jax.device_put(tree, programs.lanes)
         conds = conditions_pytree(run)
         self.conditions = place(jax.tree.map(lambda x: jnp.repeat(x, S, axis=0), conds))
         self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
-        trials = run.agent.readout.trials_per_update
-        self.updates_per_chunk = run.chunk_episodes // trials
-        programs = _programs(run.train_config(), self.updates_per_chunk, run.eval_episodes, tuple(devices))
         self.fns, self.init, self.run_chunk = programs.fns, programs.init, programs.run_chunk
         self.evaluate_keyed, self.evaluate_agents = programs.evaluate_keyed, programs.evaluate_agents
         self.weights_finite = programs.weights_finite

@@ -86,6 +86,21 @@ class Tally:
     nan_step: jnp.ndarray  # int32, the first control step with non-finite physics, or -1
     p_forward_sum: jnp.ndarray  # sum of P(forward) over the trial's control steps (the live curves' mean policy)
 
+    @staticmethod
+    def start() -> "Tally":
+        """A trial's summary before its first control step."""
+        return Tally(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
+                     nan_step=jnp.full((), -1, jnp.int32), p_forward_sum=jnp.zeros(()))
+
+    def count(self, t, live, reward, info, p_forward) -> "Tally":
+        """The summary after control step t; `live`: the trial had not ended before it; `reward`
+        already zero once it has; `info`: the env's step info (success, finite)."""
+        first_bad = live & ~info["finite"] & (self.nan_step < 0)
+        return Tally(success=self.success | (info["success"] & live), ret=self.ret + reward,
+                     length=self.length + live.astype(jnp.int32),
+                     nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), self.nan_step),
+                     p_forward_sum=self.p_forward_sum + jnp.where(live, p_forward, 0.0))
+
 
 @chex.dataclass
 class Trial:
@@ -141,8 +156,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         k_reset, k_steps = jax.random.split(key)
         obs, env_state = env.reset(k_reset, condition.task)
         zeros_w = jnp.zeros_like(weights)
-        tally = Tally(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
-                      nan_step=jnp.full((), -1, jnp.int32), p_forward_sum=jnp.zeros(()))
+        tally = Tally.start()
         window_keys = [jax.random.fold_in(k_steps, n_steps + i) for i in range(rcfg.preroll_windows)]
         carry = Trial(env=env_state, obs=obs, history=sensor_lib.reset(obs, cfg.sensor),
                       agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
@@ -164,12 +178,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         trace = jnp.where(live, ocfg.gamma * c.trace + e, c.trace)
         reward = jnp.where(live, reward, 0.0)
         keep = lambda new, old: jnp.where(live, new, old)
-        tl = c.tally
-        first_bad = live & ~info["finite"] & (tl.nan_step < 0)
-        tally = Tally(success=tl.success | (info["success"] & live), ret=tl.ret + reward,
-                      length=tl.length + live.astype(jnp.int32),
-                      nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), tl.nan_step),
-                      p_forward_sum=tl.p_forward_sum + jnp.where(live, pi[1], 0.0))
+        tally = c.tally.count(t, live, reward, info, pi[1])
         new = Trial(env=jax.tree.map(keep, env2, c.env), obs=keep(obs2, c.obs), history=keep(history, c.history),
                     agent=agent_state,
                     trace=trace, grad=c.grad + reward * trace, e_sum=c.e_sum + e,
