@@ -4,7 +4,6 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pytest
 
@@ -125,20 +124,17 @@ def test_scripted_policy_hits_stationary_puck(scripted):
     assert not runs["valid"][0, step + 1:].any()
 
 
-def test_mjx_linesearch_cap_leaves_the_episodes_unchanged(mjx_env, env_cfg, scripted):
-    """The default linesearch cap of 1 iteration (speed only) gives MJX the episodes of the
-    model's cap of 4: timed strokes that hit the moving puck, mallet contact included; and they
-    are the default (planar) physics' episodes."""
-    assert env_cfg.table.mjx_ls_iterations == 1 and mjx_env.physics.mjx_model.opt.ls_iterations == 1
-    cfg4 = dataclasses.replace(env_cfg, mjx_impl="jax", table=dataclasses.replace(env_cfg.table, mjx_ls_iterations=4))
+def test_linesearch_cap_leaves_the_episodes_unchanged(env_cfg, scripted):
+    """The default linesearch cap of 1 iteration (speed only) gives the episodes of the model's
+    cap of 4: timed strokes that hit the moving puck, mallet contact included. Checked on the
+    default (planar) physics, which test_planar checks against MJX's pipeline at the cap."""
+    assert env_cfg.table.mjx_ls_iterations == 1
+    cfg4 = dataclasses.replace(env_cfg, table=dataclasses.replace(env_cfg.table, mjx_ls_iterations=4))
     env4 = AirHockeyEnv(cfg4)
-    assert env4.physics.mjx_model.opt.ls_iterations == 4
+    assert env4.physics.model.ls_iterations == 4
     task = make_task(env_cfg, x_m=1.0, y_m=0.45, speed_min_mps=1.0, speed_max_mps=1.5)
-    lanes = [(task, TIMED, k) for k in jax.random.split(jax.random.key(3), 6)]
-    timed4 = _scripted(env4, lanes)
-    timed = _scripted(mjx_env, lanes)
-    np.testing.assert_array_equal(scripted["timed"]["success"], timed["success"])
-    np.testing.assert_allclose(scripted["timed"]["obs"], timed["obs"], atol=2e-4)
+    timed4 = _scripted(env4, [(task, TIMED, k) for k in jax.random.split(jax.random.key(3), 6)])
+    timed = scripted["timed"]  # the same lanes at the default cap
     assert np.asarray(timed["success"]).any(-1).all()
     np.testing.assert_array_equal(timed4["valid"], timed["valid"])
     np.testing.assert_array_equal(timed4["success"], timed["success"])
@@ -195,30 +191,3 @@ def test_bad_task_params_rejected(env_cfg, kwargs, match):
 def test_negative_time_limit_rejected():
     with pytest.raises(ConfigError, match="time_limit_s"):
         AirHockeyEnv(EnvConfig(time_limit_s=-1.0))
-
-
-def test_warp_backend_runs_the_jax_backends_episodes(mjx_env, env_cfg):
-    """`env.mjx_impl=warp` (MJX's MuJoCo Warp kernels) against MJX's JAX pipeline: the arm's
-    block of Warp's sparse M(q) is MuJoCo's, and two lateral launches, one struck by a forward
-    stroke at step 8 (success) and one the stroke misses, follow the same trajectories."""
-    pytest.importorskip("warp")
-    warp_env = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="warp", warp_max_lanes=2))
-    m = warp_env.mj_model
-    d = mujoco.MjData(m)
-    d.qpos[:3] = [0.4, -0.9, 1.1]
-    mujoco.mj_forward(m, d)
-    full = np.zeros((m.nv, m.nv))
-    mujoco.mj_fullM(m, d, full)
-    np.testing.assert_allclose(np.asarray(warp_env.physics.arm_mass_matrix(warp_env.physics.put_data(d))), full[:3, :3], rtol=1e-6)
-
-    xy, v = jnp.array([[1.0, 0.45], [1.0, 0.40]]), jnp.array([[0.0, -1.2], [0.0, -1.0]])
-
-    def episodes(e):
-        run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=50)
-        return jax.device_get(jax.jit(jax.vmap(run))(xy, v))
-
-    a, b = episodes(mjx_env), episodes(warp_env)
-    assert a["success"].any(-1).tolist() == [False, True]
-    np.testing.assert_array_equal(b["valid"], a["valid"])
-    np.testing.assert_array_equal(b["success"], a["success"])
-    np.testing.assert_allclose(b["obs"], a["obs"], atol=5e-4)

@@ -1,7 +1,9 @@
-"""Learning that actually improves: the stationary puck, real (planar) physics."""
+"""Learning that actually improves: the stationary puck, real (planar) physics, for the
+reservoir and for the two reservoir baselines of the same readout and rule."""
 
 import jax
 import numpy as np
+import pytest
 
 from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, ConditionConfig, EnvConfig, ReadoutConfig,
                                   ReservoirConfig, RunConfig, TableConfig)
@@ -9,15 +11,16 @@ from airhockey_jax.train import conditions_pytree, make_train
 from tiny import _cond
 
 
-def test_learning_improves_on_the_stationary_puck():
-    """From a uniform policy (zero readout) to a clearly better one on the paper's first task."""
+def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_episodes: int) -> None:
+    """From a uniform policy (zero readout) to a clearly better one on the paper's first task:
+    the greedy-free evaluation's success and episode length before and after, and the online
+    success at the start and the end of training."""
     run = RunConfig(
         # the reference's puck damping (the default), named: on the frictionless table the
         # untrained agent already succeeds on most stationary episodes
-        n_seeds=3, n_episodes=120, conditions=(ConditionConfig(),),
+        n_seeds=n_seeds, n_episodes=n_episodes, conditions=(ConditionConfig(),),
         env=EnvConfig(mjx_impl="planar", planar_kernel="xla", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM)),
-        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=128, scan_unroll=1),  # rolled loop: a faster compile
-                          readout=ReadoutConfig(learning_rate=2e-6, init_std=0.0)),
+        agent=AgentConfig(reservoir=reservoir, readout=ReadoutConfig(learning_rate=learning_rate, init_std=0.0)),
     )
     fns = make_train(run.train_config())
     cond = _cond(conditions_pytree(run), 0)
@@ -33,3 +36,14 @@ def test_learning_improves_on_the_stationary_puck():
     assert after["length"].mean() <= 0.8 * before["length"].mean()
     online = np.asarray(metrics["success"]).reshape(run.n_seeds, -1)
     assert online[:, -20:].mean() > online[:, :20].mean()
+
+
+def test_learning_improves_on_the_stationary_puck():
+    _learns(ReservoirConfig(n_neurons=128, scan_unroll=1), 2e-6, n_seeds=3, n_episodes=120)  # rolled loop: a faster compile
+
+
+@pytest.mark.parametrize("model, n_neurons, learning_rate", [("none", 60, 4e-6), ("rate", 128, 2e-6)])
+def test_the_reservoir_baselines_learn_the_stationary_puck(model, n_neurons, learning_rate):
+    """`reservoir.model=none` (the readout on the encoder's 60 spike trains) and `rate` (the
+    same units without spikes) learn the same task with the same rule."""
+    _learns(ReservoirConfig(n_neurons=n_neurons, scan_unroll=1, model=model), learning_rate, n_seeds=2, n_episodes=120)

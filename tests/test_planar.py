@@ -1,4 +1,5 @@
-"""`planar.step`, MJX's pipeline ported to this model, against `mjx.step` itself."""
+"""The physics backends against MJX's JAX pipeline: `planar.step` (MJX's pipeline ported to this
+model) against `mjx.step` itself, and the planar and Warp backends' episodes against MJX's."""
 
 import dataclasses
 
@@ -84,24 +85,52 @@ def test_planar_step_is_mjx_step_in_float64(env_cfg, cone):
     np.testing.assert_allclose(qpos, ref.qpos, rtol=1e-12, atol=1e-12)
 
 
-def test_planar_env_runs_the_jax_backends_episodes(mjx_env, env_cfg):
-    """`env.mjx_impl=planar` in float32 against MJX's JAX pipeline: four launches (a lateral
-    shot struck by a forward stroke at step 8, one the stroke misses, a shot straight at the
-    arm, one off the far side rim) follow the same trajectories, end at the same steps with
-    the same outcomes."""
-    planar_env = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="planar"))
-    xy = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
-    v = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
+# four launches: a lateral shot struck by a forward stroke at step 8, one the stroke misses, a
+# shot straight at the arm, one off the far side rim
+LAUNCH_XY = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
+LAUNCH_V = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
 
-    def episodes(e):
-        run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=50)
-        return jax.device_get(jax.jit(jax.vmap(run))(xy, v))
 
-    a, b = episodes(mjx_env), episodes(planar_env)
+def _launches(e, n_lanes=4, n_steps=50):
+    """The first `n_lanes` launches under "forward from step 8" in env `e`, one vmapped program."""
+    run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=n_steps)
+    return jax.device_get(jax.jit(jax.vmap(run))(LAUNCH_XY[:n_lanes], LAUNCH_V[:n_lanes]))
+
+
+@pytest.fixture(scope="module")
+def mjx_launches(mjx_env):
+    """The launches in MJX's JAX pipeline: the reference the other backends meet."""
+    a = _launches(mjx_env)
     assert a["success"].any(-1).tolist() == [False, True, True, False]
+    return a
+
+
+def test_planar_env_runs_the_jax_backends_episodes(mjx_launches, env_cfg):
+    """`env.mjx_impl=planar` in float32 against MJX's JAX pipeline: the four launches follow the
+    same trajectories, end at the same steps with the same outcomes."""
+    a, b = mjx_launches, _launches(AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="planar")))
     np.testing.assert_array_equal(b["valid"], a["valid"])
     np.testing.assert_array_equal(b["success"], a["success"])
     np.testing.assert_allclose(b["obs"], a["obs"], atol=2e-4)
+
+
+def test_warp_backend_runs_the_jax_backends_episodes(mjx_launches, env_cfg):
+    """`env.mjx_impl=warp` (MJX's MuJoCo Warp kernels) against MJX's JAX pipeline: the arm's
+    block of Warp's sparse M(q) is MuJoCo's, and the two lateral launches (one struck at step 8,
+    one missed) follow the same trajectories."""
+    pytest.importorskip("warp")
+    warp_env = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="warp", warp_max_lanes=2))
+    m = warp_env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:3] = [0.4, -0.9, 1.1]
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    np.testing.assert_allclose(np.asarray(warp_env.physics.arm_mass_matrix(warp_env.physics.put_data(d))), full[:3, :3], rtol=1e-6)
+    a, b = jax.tree.map(lambda x: x[:2], mjx_launches), _launches(warp_env, n_lanes=2)
+    np.testing.assert_array_equal(b["valid"], a["valid"])
+    np.testing.assert_array_equal(b["success"], a["success"])
+    np.testing.assert_allclose(b["obs"], a["obs"], atol=5e-4)
 
 
 def test_planar_kernels_compute_the_xla_ops_results(env_cfg):
@@ -119,13 +148,8 @@ def test_planar_kernels_compute_the_xla_ops_results(env_cfg):
     for r, f in zip(ref, flat):
         np.testing.assert_array_max_ulp(f, r, maxulp=4)
 
-    xy = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
-    v = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
-
     def episodes(kernel):
-        e = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="planar", planar_kernel=kernel))
-        run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=12)
-        return jax.device_get(jax.jit(jax.vmap(run))(xy, v))
+        return _launches(AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="planar", planar_kernel=kernel)), n_steps=12)
 
     a, b = episodes("xla"), episodes("control_step")
     assert a["valid"].all() and np.abs(a["obs"][:, -1] - a["obs"][:, 0]).max() > 0.05  # the arm and pucks moved
