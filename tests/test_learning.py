@@ -13,8 +13,8 @@ from tiny import _cond
 
 def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_episodes: int) -> None:
     """From a uniform policy (zero readout) to a clearly better one on the paper's first task:
-    the greedy-free evaluation's success and episode length before and after, and the online
-    success at the start and the end of training."""
+    the evaluation's success and episode length (16 episodes of the sampled policy) before and
+    after training, and the online success at the start and the end of training."""
     run = RunConfig(
         # the reference's puck damping (the default), named: on the frictionless table the
         # untrained agent already succeeds on most stationary episodes

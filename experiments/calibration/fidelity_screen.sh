@@ -17,6 +17,7 @@ cap=(); [ -n "${STEP_TIMEOUT_S:-}" ] && cap=(timeout "$STEP_TIMEOUT_S")
 sgd='[{name: lr2.5e-7, readout: {learning_rate: 2.5e-7}}, {name: lr5e-7, readout: {learning_rate: 5e-7}}]'
 sgd_hi='[{name: lr5e-7, readout: {learning_rate: 5e-7}}, {name: lr1e-6, readout: {learning_rate: 1e-6}}, {name: lr2e-6, readout: {learning_rate: 2e-6}}]'
 adam='[{name: lr1e-4, readout: {learning_rate: 1e-4}}, {name: lr3e-5, readout: {learning_rate: 3e-5}}]'
+adam_hi='[{name: lr1e-3, readout: {learning_rate: 1e-3}}, {name: lr4e-3, readout: {learning_rate: 4e-3}}]'  # up to the predecessor's 0.004
 ref="env.table.puck_damping_Nspm=0.005"  # the reference model's puck damping: every probe names its physics
 nofric="env.table.puck_damping_Nspm=0.0"
 part="agent.reservoir.connectivity=partition"
@@ -33,6 +34,7 @@ declare -A probe=(
   [reach_1.40]="$ref $reach|$sgd"
   [neuron_exp]="$ref $neuron|$sgd"
   [adam]="$ref agent.readout.optimizer=adam|$adam"
+  [adam_high]="$ref agent.readout.optimizer=adam|$adam_hi"
   [predecessor]="$ref $part agent.readout.optimizer=adam|$adam"
   [frictionless_adam]="$nofric agent.readout.optimizer=adam|$adam"
   [combined]="$nofric $part $reach $neuron|$sgd_hi"
@@ -44,7 +46,7 @@ declare -A probe=(
   [launch_span]="$ref $span|$sgd"
   [candidates_adam]="$ref $elastic $width agent.readout.optimizer=adam|$adam"  # the three full-scale candidates together
 )
-names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75 launch_span candidates_adam)
+names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam adam_high predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75 launch_span candidates_adam)
 run_probe() {
   local name=$1 spec=${probe[$1]}
   local variants=${spec#*|}

@@ -1,0 +1,51 @@
+"""The reservoir-size curve: final success (mean over seeds, IQR bars) against the number of
+reservoir neurons N, one line per condition, from the runs' own summary.json files; prints the
+per-run table too.
+
+    python experiments/reservoir_size/plot.py OUT.png RUN_DIR [RUN_DIR ...]
+"""
+
+import json
+import pathlib
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def main(out: str, run_dirs: list[str]) -> None:
+    runs = sorted((json.loads((pathlib.Path(d) / "summary.json").read_text()) for d in run_dirs),
+                  key=lambda s: s["n_neurons"])
+    names = list(runs[0]["conditions"])
+    print("| N | " + " | ".join(names) + " |")
+    print("|---" * (len(names) + 1) + "|")
+    for s in runs:
+        cells = []
+        for c in names:
+            r = s["conditions"][c]
+            lo, hi = r["final_success_iqr"]
+            cells.append(f"{100 * r['final_success_mean']:.1f} (IQR {100 * lo:.0f}-{100 * hi:.0f})")
+        print(f"| {s['n_neurons']} | " + " | ".join(cells) + " |")
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    n = [s["n_neurons"] for s in runs]
+    for c in names:
+        mean = [100 * s["conditions"][c]["final_success_mean"] for s in runs]
+        iqr = [[100 * (s["conditions"][c]["final_success_mean"] - s["conditions"][c]["final_success_iqr"][0]) for s in runs],
+               [100 * (s["conditions"][c]["final_success_iqr"][1] - s["conditions"][c]["final_success_mean"]) for s in runs]]
+        ax.errorbar(n, mean, yerr=iqr, marker="o", capsize=3, label=c)
+    ax.set_xscale("log", base=2)
+    ax.set_xticks(n, [str(v) for v in n])
+    window = runs[0]["conditions"][names[0]]["final_window_episodes"]
+    ax.set_xlabel("reservoir neurons N")
+    ax.set_ylabel(f"success, last {window} of {runs[0]['n_episodes']} episodes (%)")
+    ax.set_ylim(0, 100)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Eq. 1, lr = 2.5e-7 x 1020 / N, {runs[0]['n_seeds']} seeds (IQR bars)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], sys.argv[2:])
