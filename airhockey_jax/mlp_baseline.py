@@ -170,6 +170,7 @@ def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> 
 
 def main(argv=None) -> None:
     from airhockey_jax.experiment import build_run_config, compose, from_dict
+    from airhockey_jax.sweep import quiet_libraries, use_compilation_cache
 
     argv = sys.argv[1:] if argv is None else argv
     mlp = [a for a in argv if a.startswith("mlp.")]
@@ -183,9 +184,15 @@ def main(argv=None) -> None:
     except ConfigError as e:
         print(f"configuration error: {e}", file=sys.stderr)
         sys.exit(2)
+    quiet_libraries()
+    use_compilation_cache(run_cfg)  # the sweep's persistent compilation cache (compilation_cache_dir)
     print(f"mlp baseline: {len(run_cfg.conditions)} condition(s) x {run_cfg.n_seeds} seed(s) x {run_cfg.n_episodes} "
           f"episodes, hidden {list(cfg.hidden)}, {run_cfg.env.mjx_impl} physics; writing to {out_dir}", flush=True)
-    run(run_cfg, cfg, out_dir)
+    try:
+        run(run_cfg, cfg, out_dir)
+    except (ConfigError, PhysicsError) as e:  # a blow-up names its lane and episode, and writes no result
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
 
 
 def _parse(overrides) -> dict:

@@ -193,7 +193,7 @@ Runs an experiment (conf/experiment/NAME.yaml) with Hydra overrides of conf/conf
 hydra.run.dir (default outputs/<name>); rerun the same command to resume an interrupted run."""
 
 
-def _quiet() -> None:
+def quiet_libraries() -> None:
     """Silence the libraries' start-up chatter (JAX's platform probes, orbax's per-save lines)."""
     for name in ("absl", "jax._src.xla_bridge", "jax._src.compiler", "orbax"):
         logging.getLogger(name).setLevel(logging.ERROR)
@@ -211,7 +211,7 @@ def main(argv=None) -> None:
         print(f"configuration error: unknown option(s) {flags}; only KEY=VALUE overrides are taken\n{USAGE}",
               file=sys.stderr)
         sys.exit(2)
-    _quiet()
+    quiet_libraries()
     try:
         data, out_dir = compose(argv)
         run = build_run_config(data)

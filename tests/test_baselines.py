@@ -50,3 +50,16 @@ def test_mlp_baseline_command_rejects_bad_values_before_compiling(capsys):
         with pytest.raises(SystemExit) as e:
             mlp_baseline.main(bad)
         assert e.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_mlp_baseline_command_reports_a_blow_up_in_one_line_and_writes_nothing(tmp_path, capsys):
+    """A 1e-12 kg puck with the reference damping blows up (test_trainer's case): the command
+    exits 2 with the lane and episode named, no traceback, and no result file."""
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as e:
+        mlp_baseline.main(["env.mjx_impl=kinematic", "env.table.puck_mass_kg=1e-12", "env.table.puck_damping_Nspm=0.005",
+                           "env.time_limit_s=0.2", "conditions=[lateral_constant]", "n_seeds=1", "n_episodes=2",
+                           "chunk_episodes=2", "mlp.hidden=[4]", "compilation_cache_dir=null", f"hydra.run.dir={out}"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "physics blow-up (NaN): condition 'lateral_constant', seed 0, episode 0" in err
+    assert "Traceback" not in err and not (out / "summary.json").exists() and not (out / "episodes.csv").exists()
