@@ -1,8 +1,8 @@
 """The reservoir-size curve: final success (mean over seeds, IQR bars) against the number of
-reservoir neurons N, one line per condition, from the runs' own summary.json files; prints the
-per-run table too.
+reservoir neurons N, one line per condition, from the runs' own summary.json files (a run
+directory or the file itself); prints the per-run table too.
 
-    python experiments/reservoir_size/plot.py OUT.png RUN_DIR [RUN_DIR ...]
+    python experiments/reservoir_size/plot.py OUT.png RUN_DIR_OR_SUMMARY [...]
 """
 
 import json
@@ -16,8 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 
 def main(out: str, run_dirs: list[str]) -> None:
-    runs = sorted((json.loads((pathlib.Path(d) / "summary.json").read_text()) for d in run_dirs),
-                  key=lambda s: s["n_neurons"])
+    paths = [pathlib.Path(d) if pathlib.Path(d).is_file() else pathlib.Path(d) / "summary.json" for d in run_dirs]
+    runs = sorted((json.loads(p.read_text()) for p in paths), key=lambda s: s["n_neurons"])
     names = list(runs[0]["conditions"])
     print("| N | " + " | ".join(names) + " |")
     print("|---" * (len(names) + 1) + "|")
