@@ -132,6 +132,11 @@ class PrimitiveConfig:
     forward_xy_m: Tuple[float, float] = (1.50, 0.0)  # action 1, robot frame (beyond reach)
     home_duration_s: float = 0.7
     forward_duration_s: float = 0.7
+    # False: a primitive is re-planned whenever the action changes. True: a started primitive
+    # runs to its end, and an action that differs from it takes effect only then (one reading
+    # of the paper's "executed as open-loop trajectories"); the agent's own choice is still the
+    # action its learning rule sees
+    commit: bool = False
 
     def validate(self) -> None:
         _check(self.home_duration_s > 0 and self.forward_duration_s > 0,

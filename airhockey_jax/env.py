@@ -143,6 +143,8 @@ class AirHockeyEnv:
         """One 50 Hz control step. Returns (obs, state, reward, done, info)."""
         del task  # the dynamics do not depend on the condition
         action = jnp.asarray(action, jnp.int32)
+        if self.cfg.primitives.commit:  # a running primitive keeps the arm until its end
+            action = jnp.where(state.plan.elapsed_s < state.plan.duration_s, state.action, action)
         new_plan = primitives.replan(state.plan, self._targets[action], self._durations[action], self.cfg.arm)
         changed = action != state.action
         plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)

@@ -1,6 +1,7 @@
 """Motion primitives: task-space quintic splines to the home and forward targets (paper Methods).
 
-A primitive is re-planned whenever the action changes, from the current *commanded* state
+A primitive is re-planned whenever the action changes (`PrimitiveConfig.commit`: once the
+running one has ended), from the current *commanded* state
 (position, velocity, acceleration) to the action's target at rest, over the primitive's
 duration: a quintic has exactly these six boundary conditions and gives a smooth, bell-shaped
 velocity profile. After its duration the plan holds the target. Joint commands follow from the

@@ -162,6 +162,22 @@ def test_joint_limits_hold_under_both_primitives(env_cfg, scripted):
         assert np.isfinite(run["obs"]).all()
 
 
+def test_committed_primitives_run_to_their_end(env_cfg, scripted):
+    """`primitives.commit`: under full strokes (25 steps forward, 25 home) the forward stroke is
+    not cut at step 25 but runs its 0.7 s (35 control steps) to the forward target, then the
+    home action takes effect; until step 25 the episode is the default's (to float32 rounding)."""
+    from airhockey_jax.config import PrimitiveConfig
+
+    cfg = dataclasses.replace(env_cfg, primitives=PrimitiveConfig(commit=True))
+    committed = _scripted(AirHockeyEnv(cfg), [(make_task(cfg, x_m=1.0, y_m=0.3), STROKES, jax.random.key(1))])
+    ee_x, ee_x0 = committed["obs"][0, :, 4], scripted["strokes"]["obs"][0, :, 4]
+    np.testing.assert_allclose(committed["obs"][0, :25], scripted["strokes"]["obs"][0, :25], atol=1e-5)  # another program
+    reach = env_cfg.arm.ik_max_radius_m  # the forward target, clipped to the workspace
+    assert ee_x0[:50].max() < reach - 0.015 and ee_x0[36] < reach - 0.08  # the default turns at step 25
+    assert ee_x[:50].max() > reach - 0.005 and ee_x[36] > reach - 0.01  # committed: the whole stroke
+    assert ee_x[68] < env_cfg.primitives.home_xy_m[0] + 0.02  # then the home stroke, to its end
+
+
 def test_085s_primitives_respect_joint_velocity_limits(env_cfg):
     """The conservative option: 0.85 s strokes stay within the reference's limits (+5 % tracking)."""
     from airhockey_jax.config import PrimitiveConfig
