@@ -44,10 +44,11 @@ declare -A probe=(
   [preroll]="$ref $preroll auto_reset=false|$sgd"  # the fixed schedule: auto-reset would pre-roll the next pair at every step
   [width_0.75]="$ref $width|$sgd"
   [launch_span]="$ref $span|$sgd"
+  [frictionless_adam_width]="$nofric $width agent.readout.optimizer=adam|$adam"  # the best CPU mean with the tuning width
   [commit]="$ref env.primitives.commit=true|$sgd"  # a started primitive runs to its end ("executed as open-loop trajectories")
   [candidates_adam]="$ref $elastic $width agent.readout.optimizer=adam|$adam"  # the three full-scale candidates together
 )
-names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam adam_high predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75 launch_span candidates_adam commit)
+names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam adam_high predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75 launch_span candidates_adam frictionless_adam_width commit)
 run_probe() {
   local name=$1 spec=${probe[$1]}
   local variants=${spec#*|}
