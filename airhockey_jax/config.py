@@ -575,3 +575,31 @@ class RunConfig:
 def readout_of(readout: ReadoutConfig, c: "ConditionConfig") -> ReadoutConfig:
     """The run's readout config with condition c's own rule settings on top."""
     return dataclasses.replace(readout, **c.readout.set_fields())
+
+
+_NO_DEFAULT = object()
+
+
+def field_default(path: str, root: type = RunConfig) -> Any:
+    """The code's default of the config leaf at a flattened path such as `env.primitives.commit`
+    or `conditions[3].mismatch_cv` (list entries by their element type), as `to_dict` writes it;
+    `_NO_DEFAULT` where the path names no field with a default."""
+    tp: Any = root
+    value: Any = _NO_DEFAULT
+    for part in path.split("."):
+        name = part.split("[")[0]
+        if not (isinstance(tp, type) and dataclasses.is_dataclass(tp)):
+            return _NO_DEFAULT
+        f = {f.name: f for f in dataclasses.fields(tp)}.get(name)
+        if f is None:
+            return _NO_DEFAULT
+        tp = typing.get_type_hints(tp)[name]
+        value = f.default if f.default is not dataclasses.MISSING else (
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else _NO_DEFAULT)
+        if "[" in part:  # an entry of a tuple of dataclasses: its element type, no default value of its own
+            tp, value = typing.get_args(tp)[0], _NO_DEFAULT
+        elif typing.get_origin(tp) is typing.Union:  # Optional[X]
+            tp = next(a for a in typing.get_args(tp) if a is not type(None))
+    if dataclasses.is_dataclass(value):
+        return _NO_DEFAULT  # a whole sub-config is not a leaf
+    return list(value) if isinstance(value, tuple) else value

@@ -23,7 +23,7 @@ import sys
 import time
 from typing import Optional
 
-from airhockey_jax.config import ConfigError
+from airhockey_jax.config import ConfigError, field_default
 
 LOCK, FINGERPRINT, COMPLETE, CHECKPOINTS = ".lock", "fingerprint.json", "COMPLETE", "checkpoints"
 # files a run writes: a directory holding any of them without a fingerprint is another run's
@@ -52,10 +52,13 @@ def _flat(d, prefix=""):
 
 
 def differing_keys(old: dict, new: dict) -> list:
-    """['key (old -> new)', ...] for every leaf that differs between two config dicts."""
+    """['key (old -> new)', ...] for every leaf that differs between two config dicts. A leaf
+    that `old` lacks and `new` holds at the code's default (`config.field_default`) is the same:
+    an option added after `old` was written defaults to the behaviour that wrote it."""
     a, b = _flat(old), _flat(new)
+    same = lambda k: a.get(k, "<absent>") == b.get(k, "<absent>") or (k not in a and b[k] == field_default(k))
     return [f"{k} ({a.get(k, '<absent>')!r} -> {b.get(k, '<absent>')!r})" for k in sorted(set(a) | set(b))
-            if a.get(k, "<absent>") != b.get(k, "<absent>")]
+            if not same(k)]
 
 
 class Lock:

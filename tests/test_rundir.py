@@ -176,3 +176,26 @@ def test_report_of_an_unfinished_run_says_so(tmp_path):
         execute(run, str(tmp_path), log=_interrupt_after(2))
     with pytest.raises(ConfigError, match=r"has not finished \(2 of 4 episodes checkpointed\)"):
         load_run(str(tmp_path))
+
+
+def test_an_option_added_since_a_run_defaults_to_that_run(tmp_path):
+    """A fingerprint written before an option existed lacks its key: the run is the same
+    configuration while the option keeps its default (which is the behaviour that wrote it), and
+    another configuration once it does not; a key absent from the old run counts at any depth."""
+    from airhockey_jax.config import PrimitiveConfig
+    from airhockey_jax.experiment import to_dict
+
+    run = tiny_run()
+    old = rundir.result_config(to_dict(run))
+    del old["env"]["primitives"]["commit"]
+    for c in old["conditions"]:
+        del c["mismatch_cv"]
+    rundir.begin(str(tmp_path), old)
+    fresh = lambda r: rundir.result_config(to_dict(r))
+    assert rundir.inspect(str(tmp_path), fresh(run), run.n_episodes, run.chunk_episodes).episodes_done == 0
+    committed = dataclasses.replace(run, env=dataclasses.replace(run.env, primitives=PrimitiveConfig(commit=True)))
+    with pytest.raises(ConfigError, match=r"env\.primitives\.commit \('<absent>' -> True\)"):
+        rundir.inspect(str(tmp_path), fresh(committed), run.n_episodes, run.chunk_episodes)
+    cv = dataclasses.replace(run, conditions=(dataclasses.replace(run.conditions[0], mismatch_cv=0.3),) + run.conditions[1:])
+    with pytest.raises(ConfigError, match=r"conditions\[0\]\.mismatch_cv \('<absent>' -> 0\.3\)"):
+        rundir.inspect(str(tmp_path), fresh(cv), run.n_episodes, run.chunk_episodes)
