@@ -582,24 +582,16 @@ _NO_DEFAULT = object()
 
 def field_default(path: str, root: type = RunConfig) -> Any:
     """The code's default of the config leaf at a flattened path such as `env.primitives.commit`
-    or `conditions[3].mismatch_cv` (list entries by their element type), as `to_dict` writes it;
-    `_NO_DEFAULT` where the path names no field with a default."""
-    tp: Any = root
-    value: Any = _NO_DEFAULT
+    or `conditions[3].mismatch_cv` (a list entry by its element type's defaults), as `to_dict`
+    writes it (tuples as lists); `_NO_DEFAULT` where the path names no leaf of the defaults."""
+    obj: Any = root()
     for part in path.split("."):
         name = part.split("[")[0]
-        if not (isinstance(tp, type) and dataclasses.is_dataclass(tp)):
+        if not dataclasses.is_dataclass(obj) or name not in {f.name for f in dataclasses.fields(obj)}:
             return _NO_DEFAULT
-        f = {f.name: f for f in dataclasses.fields(tp)}.get(name)
-        if f is None:
-            return _NO_DEFAULT
-        tp = typing.get_type_hints(tp)[name]
-        value = f.default if f.default is not dataclasses.MISSING else (
-            f.default_factory() if f.default_factory is not dataclasses.MISSING else _NO_DEFAULT)
-        if "[" in part:  # an entry of a tuple of dataclasses: its element type, no default value of its own
-            tp, value = typing.get_args(tp)[0], _NO_DEFAULT
-        elif typing.get_origin(tp) is typing.Union:  # Optional[X]
-            tp = next(a for a in typing.get_args(tp) if a is not type(None))
-    if dataclasses.is_dataclass(value):
-        return _NO_DEFAULT  # a whole sub-config is not a leaf
-    return list(value) if isinstance(value, tuple) else value
+        if "[" in part:  # an entry of a tuple of dataclasses
+            obj = typing.get_args(typing.get_type_hints(type(obj))[name])[0]()
+        else:
+            obj = getattr(obj, name)
+    plain = lambda x: [plain(v) for v in x] if isinstance(x, tuple) else x
+    return _NO_DEFAULT if dataclasses.is_dataclass(obj) else plain(obj)
