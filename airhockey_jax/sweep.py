@@ -87,11 +87,13 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
     metrics = empty_metrics(run)
 
     t0 = time.time()
-    state = runner.init(runner.keys, runner.conditions)
-    # the training chunk compiles on a helper thread while the evaluation compiles and runs here:
-    # XLA's compile releases the GIL, so the two compiles overlap, and the chunk's jit reuses it
+    # the training chunk compiles on a helper thread, from the state's shapes and shardings, while
+    # the initial state and the evaluation compile and run here: XLA's compile releases the GIL,
+    # so the compiles overlap each other and the tracing, and the chunk's jit reuses the program
+    state_shapes = jax.eval_shape(runner.init, runner.keys, runner.conditions)
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        chunk_compiled = pool.submit(lambda: runner.run_chunk.lower(state, runner.conditions).compile())
+        chunk_compiled = pool.submit(lambda: runner.run_chunk.lower(state_shapes, runner.conditions).compile())
+        state = runner.init(runner.keys, runner.conditions)
         before = runner.grid(runner.evaluate(state))  # the untrained agent (init is deterministic)
         chunk_compiled.result()
     startup_s = time.time() - t0  # compiling (or loading from the cache) and the first evaluation

@@ -135,6 +135,16 @@ class TrainFns(NamedTuple):
     episode: Callable  # (weights, reservoir, condition, key, greedy=False) -> (summary, (G, sum_t e^t, sum_t s^t), trajectory)
 
 
+def vary_with(tree, ref):
+    """`tree` unchanged in value, but varying wherever the scalar `ref` varies under `vmap`: a
+    loop whose carry starts as constants (zeros, counters) and becomes batched after one step
+    makes JAX's scan and while-loop batching rules re-batch the whole body until the carry's
+    batching settles (one pass more for each level of vmap); a carry batched from the start
+    settles in one pass (tracing time only)."""
+    varies = ref == ref  # True (or False for NaN): either way `where` returns the leaf itself
+    return jax.tree.map(lambda x: jnp.where(varies, x, x), tree)
+
+
 def make_train(cfg: TrainConfig) -> TrainFns:
     cfg.validate()
     env = AirHockeyEnv(cfg.env)
@@ -162,7 +172,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                       agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
                       trace=zeros_w, grad=zeros_w, e_sum=zeros_w, s_sum=jnp.zeros(rcfg.n_neurons),
                       ended=jnp.zeros((), bool), tally=tally)
-        return carry, k_steps
+        return vary_with(carry, jax.random.key_data(k_steps)[0]), k_steps
 
     def step(c: Trial, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition, greedy=False):
         """Control step t of a trial: (carry, per-step outputs); frozen once the trial ended."""
@@ -248,7 +258,8 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             st = sel(st2, st)
             return st, sel(new_pair(st2), pair), sel(metrics2, metrics), i + both.astype(jnp.int32)
 
-        carry = (state, new_pair(state), metrics0, jnp.zeros((), jnp.int32))
+        carry = vary_with((state, new_pair(state), metrics0, jnp.zeros((), jnp.int32)),
+                          jax.random.key_data(state.key)[0])
         state, _, metrics, _ = jax.lax.while_loop(lambda c: c[3] < n_updates, body, carry)
         return state, metrics
 

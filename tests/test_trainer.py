@@ -96,6 +96,8 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
         a = tmp_path / "a"
         summary_a = execute(run, str(a), log=lambda s: None, runner=runner)
         assert programs() == ["evaluate_keyed", "init_lane", "train_chunk"]
+        # once each: the chunk compiled from the state's shapes is the program its first call runs
+        assert all(sum(p in f for f, _ in compiled) == 1 for p in programs())
         # the startup time it reports covers the compiles, which all finish before the first chunk
         assert max(secs for _, secs in compiled) <= summary_a["startup_s"] <= summary_a["wall_s"]
         assert json.loads((a / "summary.json").read_text())["startup_s"] == summary_a["startup_s"]
