@@ -220,17 +220,19 @@ def table_bounds_robot(table: TableConfig) -> Tuple[float, float, float, float]:
 
 
 def check_puck_start(table: TableConfig, x_m: float, y_m: float, x_window_m: float = 0.0,
-                     speed_min_mps: float = 0.0, speed_max_mps: float = 0.0) -> None:
+                     speed_min_mps: float = 0.0, speed_max_mps: float = 0.0, y_window_m: float = 0.0) -> None:
     """ConfigError unless the start distribution (robot frame) keeps the puck on the table and its
     speed range is ordered and non-negative."""
     x_lo, x_hi, y_lo, y_hi = table_bounds_robot(table)
     r = table.puck_radius_m
     _check(x_window_m >= 0, f"x_window_m must be >= 0, got {x_window_m}")
+    _check(y_window_m >= 0, f"y_window_m must be >= 0, got {y_window_m}")
     _check(speed_min_mps >= 0 and speed_max_mps >= 0, f"speeds must be >= 0, got [{speed_min_mps}, {speed_max_mps}]")
     _check(speed_min_mps <= speed_max_mps, f"speed range has min > max: [{speed_min_mps}, {speed_max_mps}] m/s")
     xa, xb = x_m - x_window_m / 2, x_m + x_window_m / 2
-    _check(x_lo + r <= xa and xb <= x_hi - r and y_lo + r <= y_m <= y_hi - r,
-           f"puck start x in [{xa:.3f}, {xb:.3f}], y = {y_m:.3f} m (robot frame) is outside the table: "
+    ya, yb = y_m - y_window_m / 2, y_m + y_window_m / 2
+    _check(x_lo + r <= xa and xb <= x_hi - r and y_lo + r <= ya and yb <= y_hi - r,
+           f"puck start x in [{xa:.3f}, {xb:.3f}], y in [{ya:.3f}, {yb:.3f}] m (robot frame) is outside the table: "
            f"the puck centre must stay in x [{x_lo + r:.3f}, {x_hi - r:.3f}], y [{y_lo + r:.3f}, {y_hi - r:.3f}]")
 
 
@@ -475,6 +477,7 @@ class ConditionConfig:
     x_m: float = 1.0
     y_m: float = 0.0
     x_window_m: float = 0.0
+    y_window_m: float = 0.0  # start y uniform in [y_m - y_window_m / 2, y_m + y_window_m / 2] m
     speed_min_mps: float = 0.0
     speed_max_mps: float = 0.0
     heading_deg: float = -90.0  # launch direction, 0 = +x (away from the robot), -90 = toward -y
@@ -560,7 +563,7 @@ class RunConfig:
             raise ConfigError("readout_variants are expanded into the conditions first (experiment.expand_variants)")
         for c in self.conditions:
             try:
-                check_puck_start(self.env.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps)
+                check_puck_start(self.env.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps, c.y_window_m)
                 readout_of(self.agent.readout, c).validate()
             except ConfigError as e:
                 raise ConfigError(f"condition {c.name!r}: {e}") from None

@@ -39,13 +39,15 @@ from airhockey_jax.physics.table import make_model
 class TaskParams:
     """Puck start distribution of one condition, robot frame (vmappable over conditions).
 
-    Start x is uniform in [x_m - x_window_m / 2, x_m + x_window_m / 2], start y is y_m, the
-    speed is uniform in [speed_min_mps, speed_max_mps] along heading_rad (0 = +x).
+    Start x is uniform in [x_m - x_window_m / 2, x_m + x_window_m / 2], start y uniform in
+    [y_m - y_window_m / 2, y_m + y_window_m / 2], the speed uniform in [speed_min_mps,
+    speed_max_mps] along heading_rad (0 = +x).
     """
 
     x_m: jnp.ndarray
     y_m: jnp.ndarray
     x_window_m: jnp.ndarray
+    y_window_m: jnp.ndarray
     speed_min_mps: jnp.ndarray
     speed_max_mps: jnp.ndarray
     heading_rad: jnp.ndarray
@@ -59,12 +61,13 @@ def make_task(
     speed_min_mps: float = 0.0,
     speed_max_mps: float = 0.0,
     heading_rad: float = -math.pi / 2,
+    y_window_m: float = 0.0,
 ) -> TaskParams:
     """A validated `TaskParams`; raises `ConfigError` for a start outside the table or bad speeds."""
-    check_puck_start(cfg.table, x_m, y_m, x_window_m, speed_min_mps, speed_max_mps)
+    check_puck_start(cfg.table, x_m, y_m, x_window_m, speed_min_mps, speed_max_mps, y_window_m)
     f = lambda v: jnp.asarray(v, jnp.float32)
-    return TaskParams(x_m=f(x_m), y_m=f(y_m), x_window_m=f(x_window_m), speed_min_mps=f(speed_min_mps),
-                      speed_max_mps=f(speed_max_mps), heading_rad=f(heading_rad))
+    return TaskParams(x_m=f(x_m), y_m=f(y_m), x_window_m=f(x_window_m), y_window_m=f(y_window_m),
+                      speed_min_mps=f(speed_min_mps), speed_max_mps=f(speed_max_mps), heading_rad=f(heading_rad))
 
 
 @chex.dataclass
@@ -110,12 +113,14 @@ class AirHockeyEnv:
         return self.observation(state), state
 
     def sample_puck(self, key, task: TaskParams):
-        """Puck start (xy, vxy) drawn from the condition's distribution."""
+        """Puck start (xy, vxy) drawn from the condition's distribution (the y draw from a key of
+        its own, so that x and speed draw as they do without a y window)."""
         kx, kv = jax.random.split(key)
         x = task.x_m + (jax.random.uniform(kx) - 0.5) * task.x_window_m
+        y = task.y_m + (jax.random.uniform(jax.random.fold_in(kx, 1)) - 0.5) * task.y_window_m
         speed = jax.random.uniform(kv, minval=task.speed_min_mps, maxval=task.speed_max_mps)
         v = speed * jnp.stack([jnp.cos(task.heading_rad), jnp.sin(task.heading_rad)])
-        return jnp.stack([x, task.y_m]), v
+        return jnp.stack([x, y]), v
 
     def reset(self, key, task: TaskParams):
         return self.reset_to(*self.sample_puck(key, task))

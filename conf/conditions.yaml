@@ -2,7 +2,8 @@
 # and the command line list them by name; `{like: NAME, ...}` starts from one and overrides
 # fields, and a full mapping declares a new one in place.
 #   condition: the puck's start distribution (robot frame): start x uniform in
-#     [x_m - x_window_m / 2, x_m + x_window_m / 2] m, start y y_m m, speed uniform in
+#     [x_m - x_window_m / 2, x_m + x_window_m / 2] m, start y uniform in
+#     [y_m - y_window_m / 2, y_m + y_window_m / 2] m (y_window_m: 0 unless given), speed uniform in
 #     [speed_min_mps, speed_max_mps] m/s along heading_deg (0 = +x, away from the robot;
 #     -90 = toward -y); panel: the paper's Fig. 2c panel.
 #   paper: the paper's figure: success (the level), episodes (by which it is reached; null for an

@@ -196,12 +196,32 @@ def test_085s_primitives_respect_joint_velocity_limits(env_cfg):
         (dict(x_m=1.0, y_m=0.55), "outside the table"),
         (dict(x_m=0.56), "outside the table"),
         (dict(x_window_m=-0.1), "x_window_m"),
+        (dict(y_window_m=-0.1), "y_window_m"),
+        (dict(x_m=1.0, y_m=0.45, y_window_m=0.10), "outside the table"),  # y up to 0.50 m, the puck's edge past the rim
         (dict(speed_min_mps=-1.0, speed_max_mps=1.0), "speeds"),
     ],
 )
 def test_bad_task_params_rejected(env_cfg, kwargs, match):
     with pytest.raises(ConfigError, match=match):
         make_task(env_cfg, **kwargs)
+
+
+def test_start_windows_draw_uniformly_and_leave_the_other_draws_alone(env_cfg):
+    """A y window draws start y uniformly over [y_m - w/2, y_m + w/2] from a key of its own: x and
+    speed draw as without it (so adding the window leaves other conditions' draws unchanged)."""
+    env = AirHockeyEnv(env_cfg)
+    keys = jax.random.split(jax.random.key(3), 2000)
+    draw = lambda task: jax.vmap(env.sample_puck, (0, None))(keys, task)
+    plain = make_task(env_cfg, x_m=1.0, y_m=0.3, x_window_m=0.1, speed_min_mps=1.0, speed_max_mps=1.5)
+    windowed = make_task(env_cfg, x_m=1.0, y_m=0.3, x_window_m=0.1, speed_min_mps=1.0, speed_max_mps=1.5, y_window_m=0.1)
+    (xy0, v0), (xy1, v1) = draw(plain), draw(windowed)
+    np.testing.assert_array_equal(np.asarray(xy0[:, 0]), np.asarray(xy1[:, 0]))
+    np.testing.assert_array_equal(np.asarray(v0), np.asarray(v1))
+    np.testing.assert_array_equal(np.asarray(xy0[:, 1]), np.float32(0.3))  # exactly y_m without a window
+    y = np.asarray(xy1[:, 1])
+    assert 0.25 <= y.min() < 0.26 and 0.34 < y.max() <= 0.35  # the whole window, nothing beyond it
+    assert abs(np.mean(y) - 0.3) < 0.003 and abs(np.std(y) - 0.1 / np.sqrt(12)) < 0.002
+    assert abs(np.corrcoef(y, np.asarray(xy1[:, 0]))[0, 1]) < 0.1  # independent of the x draw
 
 
 def test_negative_time_limit_rejected():
