@@ -14,8 +14,9 @@ start decides whether that timing succeeds (Eq. 2). Per condition and geometry i
     python experiments/calibration/difficulty.py [GEOMETRY ...]
 
 Geometries: `reference` (the defaults), `frictionless` (`env.table.puck_damping_Nspm=0`),
-`reach_1.40` (`env.arm.ik_max_radius_m=1.40`), `start_y_0.30` (the moving pucks start at
-y = 0.30 m instead of 0.45 m), `frictionless_reach_1.40`. The window condition is taken at its
+`reach_1.40` (`env.arm.ik_max_radius_m=1.40`), `start_y_0.30`, `start_y_0.35` and
+`start_y_0.40` (the moving pucks start at that y instead of 0.45 m: together with the
+reference, the starts of a window along the launch direction), `frictionless_reach_1.40`. The window condition is taken at its
 centre start. Physics: `planar` as XLA ops (the CPU's fastest form of the same step).
 """
 
@@ -44,6 +45,8 @@ def geometry(name: str):
         "frictionless": (table(puck_damping_Nspm=0.0), None),
         "reach_1.40": (arm(env, ik_max_radius_m=1.40), None),
         "start_y_0.30": (env, 0.30),
+        "start_y_0.35": (env, 0.35),
+        "start_y_0.40": (env, 0.40),
         "frictionless_reach_1.40": (arm(table(puck_damping_Nspm=0.0), ik_max_radius_m=1.40), None),
     }[name]
 
