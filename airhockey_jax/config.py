@@ -530,6 +530,10 @@ class RunConfig:
     # a rerun, a resume or a run that differs only in values (seed, condition values,
     # readout values) loads its programs instead of compiling them
     compilation_cache_dir: Optional[str] = "outputs/.jax_cache"
+    # XLA's CPU fusion emitters for the sweep's programs (XLA's default: on). Off, the smoke job
+    # starts 1.5x faster on the CPU and learns as fast, the same successes and episode lengths
+    # (returns equal to 1e-4: a float rounding; experiments/benchmarks/README.md); no effect on a GPU
+    xla_cpu_fusion_emitters: bool = False
     logger: str = "none"  # live curves per chunk: none, tensorboard or wandb (airhockey_jax.logger; results do not depend on it)
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()

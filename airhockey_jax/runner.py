@@ -48,13 +48,21 @@ class Programs(NamedTuple):
     weights_finite: Callable  # state -> (L,) bool
 
 
+def compiler_options(run: RunConfig, platform: str) -> tuple:
+    """XLA options of the sweep's programs on `platform`, as (name, value) pairs: on the CPU,
+    `run.xla_cpu_fusion_emitters` (XLA's own default is on)."""
+    return (("xla_cpu_use_fusion_emitters", run.xla_cpu_fusion_emitters),) if platform == "cpu" else ()
+
+
 @functools.lru_cache(maxsize=8)
-def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devices: tuple) -> Programs:
-    """The jitted programs of every run with this trainer config, chunk length, evaluation size
-    and devices: the values that fix the programs (seeds, conditions and rule values are
-    arguments). Runs that share them in one process share the traced programs as well as XLA's
-    compiled ones (JAX's persistent cache keeps only the latter)."""
+def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devices: tuple,
+              options: tuple = ()) -> Programs:
+    """The jitted programs of every run with this trainer config, chunk length, evaluation size,
+    devices and XLA options (`compiler_options`): the values that fix the programs (seeds,
+    conditions and rule values are arguments). Runs that share them in one process share the
+    traced programs as well as XLA's compiled ones (JAX's persistent cache keeps only the latter)."""
     fns = make_train(cfg)
+    jit = functools.partial(jax.jit, compiler_options=dict(options) or None)
     mesh = Mesh(np.array(devices), ("lanes",))
     lanes = NamedSharding(mesh, P("lanes"))
 
@@ -89,9 +97,9 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
         return jnp.isfinite(state.weights).all(axis=(-2, -1))
 
     # the state is placed as the chunk returns it, so the second chunk reuses the first's program
-    return Programs(fns=fns, lanes=lanes, init=jax.jit(jax.vmap(init_lane), out_shardings=lanes),
-                    run_chunk=jax.jit(chunk, donate_argnums=0), evaluate_keyed=jax.jit(evaluate_keyed),
-                    evaluate_agents=jax.jit(evaluate_agents), weights_finite=jax.jit(weights_finite))
+    return Programs(fns=fns, lanes=lanes, init=jit(jax.vmap(init_lane), out_shardings=lanes),
+                    run_chunk=jit(chunk, donate_argnums=0), evaluate_keyed=jit(evaluate_keyed),
+                    evaluate_agents=jit(evaluate_agents), weights_finite=jit(weights_finite))
 
 
 class Runner:
@@ -114,7 +122,8 @@ class Runner:
             raise ConfigError(f"{C} condition(s) x {S} seed(s) = {self.n_lanes} lanes do not divide over "
                               f"{len(devices)} devices; change n_seeds or set n_devices")
         self.updates_per_chunk = run.chunk_episodes // run.agent.readout.trials_per_update
-        programs = _programs(run.train_config(), self.updates_per_chunk, run.eval_episodes, tuple(devices))
+        programs = _programs(run.train_config(), self.updates_per_chunk, run.eval_episodes, tuple(devices),
+                             compiler_options(run, devices[0].platform))
         self.mesh = programs.lanes.mesh
         place = lambda tree: jax.device_put(tree, programs.lanes)
         conds = conditions_pytree(run)

@@ -85,6 +85,19 @@ def test_default_physics_is_planar_its_kernel_chosen_by_platform():
     assert build_run_config(to_dict(RunConfig())).env == auto.resolve(jax.default_backend())
 
 
+def test_xla_cpu_options_reach_cpu_programs_only():
+    """The sweep's XLA options: on the CPU an option this XLA knows (an unknown name fails the
+    compile), on a GPU none."""
+    from airhockey_jax.runner import compiler_options
+
+    off, on = RunConfig(), dataclasses.replace(RunConfig(), xla_cpu_fusion_emitters=True)
+    assert compiler_options(off, "cpu") == (("xla_cpu_use_fusion_emitters", False),)
+    assert compiler_options(on, "cpu") == (("xla_cpu_use_fusion_emitters", True),)
+    assert compiler_options(off, "gpu") == compiler_options(on, "gpu") == ()
+    f = jax.jit(lambda x: 2.0 * x + 1.0, compiler_options=dict(compiler_options(off, "cpu")))
+    assert float(f(1.0)) == 3.0
+
+
 @pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",
                                   "paper_readouts", "tuning_readouts", "cone_check", "sensor_study"])
 def test_experiments_compose_and_validate(name):
