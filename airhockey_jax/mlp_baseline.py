@@ -36,7 +36,7 @@ import optax
 from airhockey_jax import results
 from airhockey_jax.config import ConfigError, EnvConfig, MlpBaselineConfig, ReadoutConfig, RunConfig
 from airhockey_jax.env import AirHockeyEnv
-from airhockey_jax.runner import PhysicsError, layout, seed_keys
+from airhockey_jax.runner import PhysicsError, compiler_options, layout, seed_keys
 from airhockey_jax.train import Condition, Tally, conditions_pytree
 
 N_ACTIONS = 2
@@ -145,7 +145,8 @@ def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> 
     fns = make_train(run_cfg.env, cfg, run_cfg.agent.readout, run_cfg.n_episodes)
     conds = conditions_pytree(run_cfg)
     keys = seed_keys(run_cfg)  # the sweep's reservoir-seed keys, one per seed
-    lanes = jax.jit(jax.vmap(jax.vmap(fns.train, (0, None)), (None, 0)))  # (conditions, seeds)
+    options = dict(compiler_options(run_cfg, jax.default_backend())) or None  # the sweep's XLA options
+    lanes = jax.jit(jax.vmap(jax.vmap(fns.train, (0, None)), (None, 0)), compiler_options=options)  # (conditions, seeds)
     _, metrics = jax.device_get(lanes(keys, conds))
     C, S = len(run_cfg.conditions), run_cfg.n_seeds
     grid = {k: np.asarray(v).reshape(C, S, -1) for k, v in metrics.items()}
