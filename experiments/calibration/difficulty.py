@@ -51,6 +51,19 @@ def geometry(name: str):
     }[name]
 
 
+def oracle(env: AirHockeyEnv, starts: np.ndarray) -> np.ndarray:
+    """(starts, WAITS) bool: does "wait k control steps at home, then forward" succeed (Eq. 2)
+    from each start (x, y, vx, vy) in the robot frame (m, m/s)?"""
+
+    def one(s, k):
+        _, state = env.reset_to(s[:2], s[2:])
+        traj = rollout(env, state, lambda obs, t: (t >= k).astype(jnp.int32))
+        return traj["success"].any()
+
+    starts = jnp.asarray(starts, jnp.float32)
+    return np.asarray(jax.jit(jax.vmap(jax.vmap(one, (None, 0)), (0, None)))(starts, jnp.asarray(WAITS)))
+
+
 def table_for(name: str, conditions) -> list:
     env_cfg, start_y = geometry(name)
     env = AirHockeyEnv(env_cfg)
@@ -62,14 +75,7 @@ def table_for(name: str, conditions) -> list:
         h = np.deg2rad(c.heading_deg)
         keys = [tuple(np.round((c.x_m, y, v * np.cos(h), v * np.sin(h)), 6)) for v in speeds]
         picks.append((c.name, [grid.setdefault(k, len(grid)) for k in keys]))
-    starts = jnp.asarray(np.array(list(grid)), jnp.float32)
-
-    def one(s, k):
-        _, state = env.reset_to(s[:2], s[2:])
-        traj = rollout(env, state, lambda obs, t: (t >= k).astype(jnp.int32))
-        return traj["success"].any()
-
-    ok = np.asarray(jax.jit(jax.vmap(jax.vmap(one, (None, 0)), (0, None)))(starts, jnp.asarray(WAITS)))
+    ok = oracle(env, np.array(list(grid)))
     out = []
     for cname, rows in picks:
         o = ok[rows]

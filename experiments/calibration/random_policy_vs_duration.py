@@ -1,4 +1,4 @@
-import jax, jax.numpy as jnp, numpy as np, dataclasses
+import jax, jax.numpy as jnp, numpy as np
 from airhockey_jax.config import EnvConfig, PrimitiveConfig
 from airhockey_jax.env import AirHockeyEnv, make_task, rollout
 for T in (0.85, 0.6, 0.4):

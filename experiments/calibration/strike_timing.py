@@ -1,0 +1,89 @@
+"""Does the trained policy time its stroke by the puck's speed? Its strokes against the timing oracle.
+
+For each launch speed of CONDITION (a 0.1 m/s grid over its range, from its centre start) and
+each seed of a finished run: the greedy policy's (the readout's argmax) first forward step,
+whether it then holds forward to the episode's end (an open-loop "wait k, then forward" stroke,
+the oracle's form) and whether it succeeds; the sampled policy's success over fresh episodes;
+and the waits k for which the timing oracle ("wait k control steps at home, then forward",
+`difficulty.py`) succeeds at that speed, with the run's own physics. A policy that reads the
+speed moves its first forward step with the oracle's window; one that does not keeps one step.
+
+    python experiments/calibration/strike_timing.py RUN_DIR CONDITION [--sampled N]
+"""
+
+import argparse
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from airhockey_jax.env import AirHockeyEnv
+from airhockey_jax.report import load_run
+from difficulty import SPEED_STEP_MPS, WAITS, oracle
+
+
+def ranges(ks) -> str:
+    """'3-5, 9' for the sorted integers ks ('none' if empty)."""
+    ks = list(ks)
+    if not ks:
+        return "none"
+    out, lo = [], ks[0]
+    for a, b in zip(ks, ks[1:] + [None]):
+        if b != a + 1:
+            out.append(f"{lo}" if lo == a else f"{lo}-{a}")
+            lo = b
+    return ", ".join(out)
+
+
+def main(run_dir: str, condition: str, n_sampled: int) -> None:
+    run, runner, _, state, _ = load_run(run_dir)
+    names = [c.name for c in run.conditions]
+    if condition not in names:
+        raise SystemExit(f"the run has no condition {condition!r}; it has {names}")
+    c = run.conditions[names.index(condition)]
+    S = run.n_seeds
+    lanes = np.arange(names.index(condition) * S, (names.index(condition) + 1) * S)
+    pick = lambda tree: jax.tree.map(lambda x: x[lanes], tree)
+    st, cond = pick(state), pick(runner.conditions)
+    speeds = np.round(np.arange(c.speed_min_mps, c.speed_max_mps + 1e-9, SPEED_STEP_MPS), 3)
+    h = np.deg2rad(c.heading_deg)
+    ok = oracle(AirHockeyEnv(run.env), np.array([(c.x_m, c.y_m, v * np.cos(h), v * np.sin(h)) for v in speeds]))
+
+    fns = runner.fns
+    keys = jax.random.split(jax.random.fold_in(jax.random.key(run.seed), 20_000_011), n_sampled)
+
+    def at_speed(weights, reservoir, condition, v):
+        task = condition.task.replace(speed_min_mps=v, speed_max_mps=v, x_window_m=0.0 * v, y_window_m=0.0 * v)
+        condition = condition.replace(task=task)
+        summ, _, traj = fns.episode(weights, reservoir, condition, keys[0], True)
+        fwd = (traj["action"] == 1) & traj["valid"]
+        first = jnp.where(fwd.any(), jnp.argmax(fwd), -1)
+        after = traj["valid"] & (jnp.arange(fwd.shape[0]) >= first)
+        held = fwd.any() & jnp.all(jnp.where(after, fwd, True))
+        sampled = jax.vmap(lambda k: fns.episode(weights, reservoir, condition, k, False)[0]["success"])(keys)
+        return first, held, summ["success"], sampled.mean()
+
+    f = jax.jit(jax.vmap(jax.vmap(at_speed, (None, None, None, 0)), (0, 0, 0, None)))
+    first, held, g_ok, s_ok = (np.asarray(x) for x in f(st.weights, st.reservoir, cond, jnp.asarray(speeds, jnp.float32)))
+
+    print(f"{run_dir}: {condition}, start ({c.x_m}, {c.y_m}) m, {S} seeds; greedy first forward step per seed "
+          f"(* held forward to the end), the oracle's succeeding waits (of 0-{WAITS[-1]})")
+    print("| speed (m/s) | oracle's waits | greedy first forward step per seed | greedy success | sampled success |")
+    print("|---|---|---|---|---|")
+    for i, v in enumerate(speeds):
+        steps = " / ".join(("-" if k < 0 else f"{k}{'*' if hd else ''}") for k, hd in zip(first[:, i], held[:, i]))
+        print(f"| {v:.1f} | {ranges(np.flatnonzero(ok[i]))} | {steps} | {100 * g_ok[:, i].mean():.0f} % | "
+              f"{100 * s_ok[:, i].mean():.0f} % |")
+    timed = (first >= 0) & (first <= WAITS[-1]) & held
+    in_window = ok[np.arange(len(speeds))[None, :], np.clip(first, 0, WAITS[-1])] & timed
+    print(f"greedy strokes inside the oracle's window: {100 * in_window.mean():.0f} %; greedy success "
+          f"{100 * g_ok.mean():.0f} %, sampled {100 * s_ok.mean():.0f} %")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run_dir")
+    ap.add_argument("condition")
+    ap.add_argument("--sampled", type=int, default=16, help="sampled-policy episodes per speed and seed")
+    a = ap.parse_args()
+    main(a.run_dir, a.condition, a.sampled)
