@@ -16,7 +16,9 @@ start decides whether that timing succeeds (Eq. 2). Per condition and geometry i
 Geometries: `reference` (the defaults), `frictionless` (`env.table.puck_damping_Nspm=0`),
 `reach_1.40` (`env.arm.ik_max_radius_m=1.40`), `start_y_0.30`, `start_y_0.35` and
 `start_y_0.40` (the moving pucks start at that y instead of 0.45 m: together with the
-reference, the starts of a window along the launch direction), `frictionless_reach_1.40`. The window condition is taken at its
+reference, the starts of a window along the launch direction), `frictionless_reach_1.40`,
+`stroke_0.55`, `stroke_0.85` and `stroke_1.00` (both primitives last that many seconds
+instead of 0.7). The window condition is taken at its
 centre start. Physics: `planar` as XLA ops (the CPU's fastest form of the same step).
 """
 
@@ -40,6 +42,8 @@ def geometry(name: str):
     env = EnvConfig(mjx_impl="planar", planar_kernel="xla")
     table = lambda **kw: dataclasses.replace(env, table=dataclasses.replace(env.table, **kw))
     arm = lambda e, **kw: dataclasses.replace(e, arm=dataclasses.replace(e.arm, **kw))
+    stroke = lambda t: dataclasses.replace(env, primitives=dataclasses.replace(
+        env.primitives, home_duration_s=t, forward_duration_s=t))
     return {
         "reference": (env, None),
         "frictionless": (table(puck_damping_Nspm=0.0), None),
@@ -48,6 +52,9 @@ def geometry(name: str):
         "start_y_0.35": (env, 0.35),
         "start_y_0.40": (env, 0.40),
         "frictionless_reach_1.40": (arm(table(puck_damping_Nspm=0.0), ik_max_radius_m=1.40), None),
+        "stroke_0.55": (stroke(0.55), None),
+        "stroke_0.85": (stroke(0.85), None),
+        "stroke_1.00": (stroke(1.00), None),
     }[name]
 
 

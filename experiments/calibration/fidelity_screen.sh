@@ -17,6 +17,8 @@ cap=(); [ -n "${STEP_TIMEOUT_S:-}" ] && cap=(timeout "$STEP_TIMEOUT_S")
 sgd='[{name: lr2.5e-7, readout: {learning_rate: 2.5e-7}}, {name: lr5e-7, readout: {learning_rate: 5e-7}}]'
 sgd_hi='[{name: lr5e-7, readout: {learning_rate: 5e-7}}, {name: lr1e-6, readout: {learning_rate: 1e-6}}, {name: lr2e-6, readout: {learning_rate: 2e-6}}]'
 adam='[{name: lr1e-4, readout: {learning_rate: 1e-4}}, {name: lr3e-5, readout: {learning_rate: 3e-5}}]'
+adam_mid='[{name: lr1e-4, readout: {learning_rate: 1e-4}}, {name: lr2.5e-4, readout: {learning_rate: 2.5e-4}}]'
+adam_pred='[{name: lr1e-3, readout: {learning_rate: 1e-3}}, {name: lr8e-3, readout: {learning_rate: 8e-3}}]'  # up to the predecessor's step in this filter's units
 adam_hi='[{name: lr1e-3, readout: {learning_rate: 1e-3}}, {name: lr4e-3, readout: {learning_rate: 4e-3}}]'  # up to the predecessor's 0.004
 ref="env.table.puck_damping_Nspm=0.005"  # the reference model's puck damping: every probe names its physics
 nofric="env.table.puck_damping_Nspm=0.0"
@@ -27,28 +29,35 @@ elastic="env.table.rim_solref=[0.0075,0.01] env.table.mallet_solref=[0.02,0.03]"
 preroll="agent.reservoir.preroll_windows=5"
 width="agent.encoder.width_factor=0.75"  # the predecessor's tuning width, in cell spacings
 span="agent.encoder.velocity_span=launch"  # the v_y cells over the condition's launch speeds
-declare -A probe=(
-  [base]="$ref|$sgd"
-  [frictionless]="$nofric|$sgd"
-  [partition]="$ref $part|$sgd_hi"
-  [reach_1.40]="$ref $reach|$sgd"
-  [neuron_exp]="$ref $neuron|$sgd"
-  [adam]="$ref agent.readout.optimizer=adam|$adam"
-  [adam_high]="$ref agent.readout.optimizer=adam|$adam_hi"
-  [predecessor]="$ref $part agent.readout.optimizer=adam|$adam"
-  [frictionless_adam]="$nofric agent.readout.optimizer=adam|$adam"
-  [combined]="$nofric $part $reach $neuron|$sgd_hi"
-  [combined_adam]="$nofric $part $reach $neuron agent.readout.optimizer=adam|$adam"
-  [elastic]="$ref $elastic|$sgd"
-  [paper_physics_adam]="$nofric $elastic agent.readout.optimizer=adam|$adam"
-  [preroll]="$ref $preroll auto_reset=false|$sgd"  # the fixed schedule: auto-reset would pre-roll the next pair at every step
-  [width_0.75]="$ref $width|$sgd"
-  [launch_span]="$ref $span|$sgd"
-  [frictionless_adam_width]="$nofric $width agent.readout.optimizer=adam|$adam"  # the best CPU mean with the tuning width
-  [commit]="$ref env.primitives.commit=true|$sgd"  # a started primitive runs to its end ("executed as open-loop trajectories")
-  [candidates_adam]="$ref $elastic $width agent.readout.optimizer=adam|$adam"  # the three full-scale candidates together
-)
-names=("$@"); [ ${#names[@]} -eq 0 ] && names=(base frictionless partition reach_1.40 neuron_exp adam adam_high predecessor frictionless_adam combined combined_adam elastic paper_physics_adam preroll width_0.75 launch_span candidates_adam frictionless_adam_width commit)
+declare -A probe=(); order=()  # probe name -> "overrides|learning-rate variants"; the default order
+def() { probe[$1]=$2; order+=("$1"); }
+def base "$ref|$sgd"
+def frictionless "$nofric|$sgd"
+def partition "$ref $part|$sgd_hi"
+def reach_1.40 "$ref $reach|$sgd"
+def neuron_exp "$ref $neuron|$sgd"
+def adam "$ref agent.readout.optimizer=adam|$adam"
+def adam_high "$ref agent.readout.optimizer=adam|$adam_hi"
+def predecessor "$ref $part agent.readout.optimizer=adam|$adam"
+def frictionless_adam "$nofric agent.readout.optimizer=adam|$adam"
+def combined "$nofric $part $reach $neuron|$sgd_hi"
+def combined_adam "$nofric $part $reach $neuron agent.readout.optimizer=adam|$adam"
+def elastic "$ref $elastic|$sgd"
+def paper_physics_adam "$nofric $elastic agent.readout.optimizer=adam|$adam"
+def preroll "$ref $preroll auto_reset=false|$sgd"  # the fixed schedule: auto-reset would pre-roll the next pair at every step
+def width_0.75 "$ref $width|$sgd"
+def launch_span "$ref $span|$sgd"
+def frictionless_adam_width "$nofric $width agent.readout.optimizer=adam|$adam"  # the best CPU mean with the tuning width
+def commit "$ref env.primitives.commit=true|$sgd"  # a started primitive runs to its end ("executed as open-loop trajectories")
+def candidates_adam "$ref $elastic $width agent.readout.optimizer=adam|$adam"  # the three full-scale candidates together
+# the predecessor's readout start N(0, 0.1): its filter adds 5 (1 - exp(-0.5)) = 1.97 times the counts where ours adds them once, so 0.2 here
+def predecessor_init "$ref agent.readout.optimizer=adam agent.readout.init_std=0.2|$adam_pred"
+def sparse_inputs "$nofric agent.readout.optimizer=adam agent.reservoir.weight_pA=30.0|$adam_mid"  # half the input weight: sparser, more selective responses
+def adaptation "$nofric agent.readout.optimizer=adam agent.reservoir.ahp_jump_pA=400.0|$adam_mid"  # 10x the adaptation jump: responses to change
+names=("$@"); [ ${#names[@]} -eq 0 ] && names=("${order[@]}")
+for name in "${names[@]}"; do
+  [ -n "${probe[$name]:-}" ] || { echo "unknown probe $name; the probes: ${order[*]}" >&2; exit 2; }
+done
 run_probe() {
   local name=$1 spec=${probe[$1]}
   local variants=${spec#*|}
