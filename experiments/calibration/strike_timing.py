@@ -3,7 +3,8 @@
 For each launch speed of CONDITION (a 0.1 m/s grid over its range, from its centre start) and
 each seed of a finished run: the greedy policy's (the readout's argmax) first forward step,
 whether it then holds forward to the episode's end (an open-loop "wait k, then forward" stroke,
-the oracle's form) and whether it succeeds; the sampled policy's success over fresh episodes;
+the oracle's form) and whether it succeeds; the sampled policy's success over fresh episodes,
+its P(forward) at steps 0, 7 and 14 and its home steps among steps 0-14 (mean over episodes);
 and the waits k for which the timing oracle ("wait k control steps at home, then forward",
 `difficulty.py`) succeeds at that speed, with the run's own physics. A policy that reads the
 speed moves its first forward step with the oracle's window; one that does not keeps one step.
@@ -20,6 +21,9 @@ import numpy as np
 from airhockey_jax.env import AirHockeyEnv
 from airhockey_jax.report import load_run
 from difficulty import SPEED_STEP_MPS, WAITS, oracle
+
+EARLY_STEPS = 15  # the control steps in which the slowest pucks' strokes must start
+SHOWN_STEPS = (0, 7, 14)
 
 
 def ranges(ks) -> str:
@@ -60,20 +64,24 @@ def main(run_dir: str, condition: str, n_sampled: int) -> None:
         first = jnp.where(fwd.any(), jnp.argmax(fwd), -1)
         after = traj["valid"] & (jnp.arange(fwd.shape[0]) >= first)
         held = fwd.any() & jnp.all(jnp.where(after, fwd, True))
-        sampled = jax.vmap(lambda k: fns.episode(weights, reservoir, condition, k, False)[0]["success"])(keys)
-        return first, held, summ["success"], sampled.mean()
+        s_summ, _, s_traj = jax.vmap(lambda k: fns.episode(weights, reservoir, condition, k, False))(keys)
+        early = s_traj["valid"][:, :EARLY_STEPS]
+        home = ((s_traj["action"][:, :EARLY_STEPS] == 0) & early).sum(-1)
+        return first, held, summ["success"], s_summ["success"].mean(), s_traj["p_forward"][:, :EARLY_STEPS].mean(0), home.mean()
 
     f = jax.jit(jax.vmap(jax.vmap(at_speed, (None, None, None, 0)), (0, 0, 0, None)))
-    first, held, g_ok, s_ok = (np.asarray(x) for x in f(st.weights, st.reservoir, cond, jnp.asarray(speeds, jnp.float32)))
+    first, held, g_ok, s_ok, p_fwd, home = (np.asarray(x) for x in f(st.weights, st.reservoir, cond, jnp.asarray(speeds, jnp.float32)))
 
     print(f"{run_dir}: {condition}, start ({c.x_m}, {c.y_m}) m, {S} seeds; greedy first forward step per seed "
           f"(* held forward to the end), the oracle's succeeding waits (of 0-{WAITS[-1]})")
-    print("| speed (m/s) | oracle's waits | greedy first forward step per seed | greedy success | sampled success |")
-    print("|---|---|---|---|---|")
+    print("| speed (m/s) | oracle's waits | greedy first forward step per seed | greedy success | sampled success | "
+          f"sampled P(forward) at steps {' / '.join(map(str, SHOWN_STEPS))} | sampled home steps in 0-{EARLY_STEPS - 1} |")
+    print("|---|---|---|---|---|---|---|")
     for i, v in enumerate(speeds):
         steps = " / ".join(("-" if k < 0 else f"{k}{'*' if hd else ''}") for k, hd in zip(first[:, i], held[:, i]))
+        pf = " / ".join(f"{p_fwd[:, i, t].mean():.2f}" for t in SHOWN_STEPS)
         print(f"| {v:.1f} | {ranges(np.flatnonzero(ok[i]))} | {steps} | {100 * g_ok[:, i].mean():.0f} % | "
-              f"{100 * s_ok[:, i].mean():.0f} % |")
+              f"{100 * s_ok[:, i].mean():.0f} % | {pf} | {home[:, i].mean():.1f} |")
     timed = (first >= 0) & (first <= WAITS[-1]) & held
     in_window = ok[np.arange(len(speeds))[None, :], np.clip(first, 0, WAITS[-1])] & timed
     print(f"greedy strokes inside the oracle's window: {100 * in_window.mean():.0f} %; greedy success "
