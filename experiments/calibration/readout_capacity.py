@@ -1,0 +1,178 @@
+"""Can a linear readout of these features time the stroke at all? A readout fitted to the timing oracle.
+
+For each tuning seed's reservoir and each named condition: run the oracle's stroke ("wait k
+control steps at home, then forward", `difficulty.py`, k the middle of the first succeeding
+window at that speed) at a 0.02 m/s grid of launch speeds from the condition's centre start,
+record the filtered counts s_t that the readout sees, fit readout weights w (no bias, as the
+readout has none) to the oracle's actions by L2-regularised logistic regression (printing the
+share of w's squared norm along the mean feature direction and the fit's rms logit), and run the
+fitted readout in closed loop, greedy and sampled, on fresh starts of the condition. High
+closed-loop success means these features can time the stroke and the learning rule is what
+falls short; low means the representation does. The untrained agent's start and the default
+readout are not used: only the reservoir and encoder of each seed.
+
+    python experiments/calibration/readout_capacity.py CONDITION [CONDITION ...] [--trained RUN_DIR] [-- OVERRIDE ...]
+
+--trained RUN_DIR: the same measures for the trained readouts of a finished run of the same
+seeds, conditions and overrides (its `<condition>` lanes, or `<condition>@VARIANT` with
+--variant VARIANT), for comparison.
+
+OVERRIDE: Hydra overrides of `+experiment=fidelity_screen` (e.g. `env.table.puck_damping_Nspm=0.0`).
+"""
+
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from airhockey_jax.agent.agent import Agent
+from airhockey_jax.env import AirHockeyEnv
+from airhockey_jax.experiment import build_run_config, compose
+from airhockey_jax.runner import Runner
+from difficulty import WAITS, oracle
+
+GRID_MPS = 0.02  # launch-speed grid of the fitted strokes
+L2 = 1e-3  # weight decay of the fit, per unit of mean loss
+FIT_STEPS = 3000
+EPISODES = 64  # closed-loop episodes per seed and mode
+
+
+def oracle_waits(env, c, speeds) -> np.ndarray:
+    """k per speed: the middle of the first run of succeeding waits (-1 if none succeeds)."""
+    h = np.deg2rad(c.heading_deg)
+    ok = oracle(env, np.array([(c.x_m, c.y_m, v * np.cos(h), v * np.sin(h)) for v in speeds]))
+    ks = []
+    for row in ok:
+        hits = np.flatnonzero(row)
+        if hits.size == 0:
+            ks.append(-1)
+            continue
+        end = hits[0]
+        while end + 1 < len(row) and row[end + 1]:
+            end += 1
+        ks.append((hits[0] + end) // 2)
+    return np.array(ks)
+
+
+def trained_weights(run_dir: str, names, variant, n_seeds: int) -> dict:
+    """{condition: [weights (N, 2) per seed]} of a finished run's final state."""
+    from airhockey_jax.report import load_run
+
+    run, _, _, state, _ = load_run(run_dir)
+    have = [c.name for c in run.conditions]
+    out = {}
+    for name in names:
+        full = f"{name}@{variant}" if variant else name
+        if full not in have or run.n_seeds != n_seeds:
+            raise SystemExit(f"{run_dir} has no condition {full!r} with {n_seeds} seeds; it has {have} x {run.n_seeds}")
+        ci = have.index(full)
+        out[name] = [np.asarray(state.weights[ci * n_seeds + s]) for s in range(n_seeds)]
+    return out
+
+
+def main(names, overrides, trained_dir=None, variant=None):
+    run = build_run_config(compose(["+experiment=fidelity_screen", *overrides])[0])
+    have = [c.name for c in run.conditions]
+    missing = [n for n in names if n not in have]
+    if missing:
+        raise SystemExit(f"no condition(s) {missing} in the fidelity screen; it has {have}")
+    env, agent = AirHockeyEnv(run.env), Agent(run.agent, run.env.control_dt_s)
+    trained = trained_weights(trained_dir, names, variant, run.n_seeds) if trained_dir else None
+    runner = Runner(run)
+    fresh = runner.init(runner.keys, runner.conditions)
+    fns, S, T = runner.fns, run.n_seeds, run.env.max_steps
+    zero_w = jnp.zeros((run.agent.reservoir.n_neurons, 2))
+
+    def features(reservoir, condition, start, k):
+        """Filtered counts (T, N), oracle actions (T,) and the valid mask along the oracle's stroke."""
+        obs, es = env.reset_to(start[:2], start[2:])
+        st = agent.reset(obs, reservoir, condition.encoder)
+
+        def body(carry, t):
+            es, obs, st, ended = carry
+            st, _, _ = agent.act(st, obs, zero_w, reservoir, condition.encoder, jax.random.key(0), True)
+            action = (t >= k).astype(jnp.int32)
+            obs2, es2, _, done, _ = env.step(es, action, condition.task)
+            keep = lambda new, old: jnp.where(ended, old, new)
+            return (jax.tree.map(keep, es2, es), keep(obs2, obs), st, ended | done), (st.filtered, action, ~ended)
+
+        _, out = jax.lax.scan(body, (es, obs, st, jnp.zeros((), bool)), jnp.arange(T))
+        return out
+
+    def measures(w, X, y, m):
+        """Accuracy on the oracle's actions, share of |w|^2 along the mean feature direction, rms logit."""
+        z = X @ w
+        u = (X * m[:, None]).sum(0)
+        u = u / jnp.linalg.norm(u)  # the mean feature direction (the episode-constant part)
+        return (((z > 0) == (y > 0)) * m).sum() / m.sum(), (w @ u) ** 2 / (w @ w), jnp.sqrt((z ** 2 * m).sum() / m.sum())
+
+    def fit(X, y, m):
+        """w (N,) minimising the mean logistic loss of logit s.w over the masked samples, plus L2 |w|^2."""
+        def loss(w):
+            z = X @ w
+            nll = optax.sigmoid_binary_cross_entropy(z, y.astype(jnp.float32))
+            return (nll * m).sum() / m.sum() + L2 * (w ** 2).sum()
+        opt = optax.adam(1e-2)
+
+        def body(carry, _):
+            w, o = carry
+            g = jax.grad(loss)(w)
+            u, o = opt.update(g, o, w)
+            return (optax.apply_updates(w, u), o), None
+
+        w0 = jnp.zeros(X.shape[-1])
+        (w, _), _ = jax.lax.scan(body, (w0, opt.init(w0)), None, length=FIT_STEPS)
+        return w
+
+    keys = jax.random.split(jax.random.fold_in(jax.random.key(run.seed), 20_000_013), EPISODES)
+
+    def closed_loop(weights, reservoir, condition):
+        run_ = lambda greedy: jax.vmap(lambda k: fns.episode(weights, reservoir, condition, k, greedy)[0]["success"])(keys)
+        return run_(True).mean(), run_(False).mean()
+
+    print("| condition | speeds the oracle hits | seed | fit accuracy (oracle actions) | share of w along the mean features | "
+          "rms logit | closed loop, greedy | closed loop, sampled |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in names:
+        ci = have.index(name)
+        c = run.conditions[ci]
+        speeds = np.round(np.arange(c.speed_min_mps, c.speed_max_mps + 1e-9, GRID_MPS), 4) if c.speed_max_mps > 0 else np.zeros(1)
+        ks = oracle_waits(env, c, speeds)
+        use = ks >= 0
+        h = np.deg2rad(c.heading_deg)
+        starts = jnp.asarray([(c.x_m, c.y_m, v * np.cos(h), v * np.sin(h)) for v in speeds[use]], jnp.float32)
+        for s in range(S):
+            lane = ci * S + s
+            reservoir = jax.tree.map(lambda x: x[lane], fresh.reservoir)
+            condition = jax.tree.map(lambda x: x[lane], runner.conditions)
+            X, y, m = jax.jit(jax.vmap(features, (None, None, 0, 0)))(reservoir, condition, starts, jnp.asarray(ks[use]))
+            X, y, m = X.reshape(-1, X.shape[-1]), y.reshape(-1), m.reshape(-1).astype(jnp.float32)
+            w = jax.jit(fit)(X, y, m)
+            acc, along, logit = jax.jit(measures)(w, X, y, m)
+            weights = jnp.stack([-w / 2, w / 2], axis=1)
+            g, p = jax.jit(closed_loop)(weights, reservoir, condition)
+            print(f"| {name} | {use.sum()} of {len(speeds)} (waits {ks[use].min()}-{ks[use].max()} of 0-{WAITS[-1]}) | "
+                  f"{run.seed + s} | {100 * float(acc):.1f} % | {100 * float(along):.2f} % | {float(logit):.1f} | "
+                  f"{100 * float(g):.0f} % | {100 * float(p):.0f} % |", flush=True)
+            if trained is not None:
+                wt = trained[name][s][:, 1] - trained[name][s][:, 0]
+                acc, along, logit = jax.jit(measures)(wt, X, y, m)
+                print(f"| {name}, trained | | {run.seed + s} | {100 * float(acc):.1f} % | {100 * float(along):.2f} % | "
+                      f"{float(logit):.1f} | | |", flush=True)
+
+
+if __name__ == "__main__":
+    argv = sys.argv[1:]
+    cut = argv.index("--") if "--" in argv else len(argv)
+    args, overrides = argv[:cut], argv[cut + 1:]
+    opts = {}
+    for flag in ("--trained", "--variant"):
+        if flag in args:
+            i = args.index(flag)
+            opts[flag] = args[i + 1]
+            del args[i:i + 2]
+    if not args:
+        raise SystemExit(__doc__)
+    main(args, overrides, opts.get("--trained"), opts.get("--variant"))
