@@ -132,6 +132,8 @@ def main(names, overrides, trained_dir=None, variant=None):
         run_ = lambda greedy: jax.vmap(lambda k: fns.episode(weights, reservoir, condition, k, greedy)[0]["success"])(keys)
         return run_(True).mean(), run_(False).mean()
 
+    feats, fit_j = jax.jit(jax.vmap(features, (None, None, 0, 0))), jax.jit(fit)
+    measures_j, closed_loop_j = jax.jit(measures), jax.jit(closed_loop)
     print("| condition | speeds the oracle hits | seed | fit accuracy (oracle actions) | share of w along the mean features | "
           "rms logit | closed loop, greedy | closed loop, sampled |")
     print("|---|---|---|---|---|---|---|---|")
@@ -147,18 +149,18 @@ def main(names, overrides, trained_dir=None, variant=None):
             lane = ci * S + s
             reservoir = jax.tree.map(lambda x: x[lane], fresh.reservoir)
             condition = jax.tree.map(lambda x: x[lane], runner.conditions)
-            X, y, m = jax.jit(jax.vmap(features, (None, None, 0, 0)))(reservoir, condition, starts, jnp.asarray(ks[use]))
+            X, y, m = feats(reservoir, condition, starts, jnp.asarray(ks[use]))
             X, y, m = X.reshape(-1, X.shape[-1]), y.reshape(-1), m.reshape(-1).astype(jnp.float32)
-            w = jax.jit(fit)(X, y, m)
-            acc, along, logit = jax.jit(measures)(w, X, y, m)
+            w = fit_j(X, y, m)
+            acc, along, logit = measures_j(w, X, y, m)
             weights = jnp.stack([-w / 2, w / 2], axis=1)
-            g, p = jax.jit(closed_loop)(weights, reservoir, condition)
+            g, p = closed_loop_j(weights, reservoir, condition)
             print(f"| {name} | {use.sum()} of {len(speeds)} (waits {ks[use].min()}-{ks[use].max()} of 0-{WAITS[-1]}) | "
                   f"{run.seed + s} | {100 * float(acc):.1f} % | {100 * float(along):.2f} % | {float(logit):.1f} | "
                   f"{100 * float(g):.0f} % | {100 * float(p):.0f} % |", flush=True)
             if trained is not None:
                 wt = trained[name][s][:, 1] - trained[name][s][:, 0]
-                acc, along, logit = jax.jit(measures)(wt, X, y, m)
+                acc, along, logit = measures_j(wt, X, y, m)
                 print(f"| {name}, trained | | {run.seed + s} | {100 * float(acc):.1f} % | {100 * float(along):.2f} % | "
                       f"{float(logit):.1f} | | |", flush=True)
 
