@@ -58,6 +58,22 @@ def geometry(name: str):
     }[name]
 
 
+def speed_grid(c, step_mps: float = SPEED_STEP_MPS) -> np.ndarray:
+    """Launch speeds (m/s) of condition `c` on a `step_mps` grid over its range; [0] for a
+    stationary puck."""
+    if c.speed_max_mps == 0:
+        return np.zeros(1)
+    return np.round(np.arange(c.speed_min_mps, c.speed_max_mps + 1e-9, step_mps), 6)
+
+
+def starts(c, speeds, y_m: float | None = None) -> np.ndarray:
+    """(len(speeds), 4) starts (x, y, vx, vy) of condition `c` in the robot frame (m, m/s): its
+    centre start (or start y `y_m`) at each launch speed along its heading."""
+    h = np.deg2rad(c.heading_deg)
+    y = c.y_m if y_m is None else y_m
+    return np.array([(c.x_m, y, v * np.cos(h), v * np.sin(h)) for v in speeds])
+
+
 def oracle(env: AirHockeyEnv, starts: np.ndarray) -> np.ndarray:
     """(starts, WAITS) bool: does "wait k control steps at home, then forward" succeed (Eq. 2)
     from each start (x, y, vx, vy) in the robot frame (m, m/s)?"""
@@ -77,10 +93,8 @@ def table_for(name: str, conditions) -> list:
     grid = {}  # (x, y, vx, vy) of each distinct start -> its row; the conditions share their speeds
     picks = []
     for c in conditions:
-        speeds = np.arange(c.speed_min_mps, c.speed_max_mps + 1e-9, SPEED_STEP_MPS) if c.speed_max_mps > 0 else np.zeros(1)
         y = c.y_m if (start_y is None or c.speed_max_mps == 0) else start_y
-        h = np.deg2rad(c.heading_deg)
-        keys = [tuple(np.round((c.x_m, y, v * np.cos(h), v * np.sin(h)), 6)) for v in speeds]
+        keys = [tuple(np.round(row, 6)) for row in starts(c, speed_grid(c), y)]
         picks.append((c.name, [grid.setdefault(k, len(grid)) for k in keys]))
     ok = oracle(env, np.array(list(grid)))
     out = []

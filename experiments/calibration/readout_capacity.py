@@ -20,6 +20,7 @@ seeds, conditions and overrides (its `<condition>` lanes, or `<condition>@VARIAN
 OVERRIDE: Hydra overrides of `+experiment=fidelity_screen` (e.g. `env.table.puck_damping_Nspm=0.0`).
 """
 
+import argparse
 import sys
 
 import jax
@@ -28,10 +29,12 @@ import numpy as np
 import optax
 
 from airhockey_jax.agent.agent import Agent
+from airhockey_jax.config import ConfigError
 from airhockey_jax.env import AirHockeyEnv
 from airhockey_jax.experiment import build_run_config, compose
+from airhockey_jax.export import lane_of
 from airhockey_jax.runner import Runner
-from difficulty import WAITS, oracle
+from difficulty import WAITS, oracle, speed_grid, starts
 
 GRID_MPS = 0.02  # launch-speed grid of the fitted strokes
 L2 = 1e-3  # weight decay of the fit, per unit of mean loss
@@ -39,10 +42,9 @@ FIT_STEPS = 3000
 EPISODES = 64  # closed-loop episodes per seed and mode
 
 
-def oracle_waits(env, c, speeds) -> np.ndarray:
-    """k per speed: the middle of the first run of succeeding waits (-1 if none succeeds)."""
-    h = np.deg2rad(c.heading_deg)
-    ok = oracle(env, np.array([(c.x_m, c.y_m, v * np.cos(h), v * np.sin(h)) for v in speeds]))
+def first_window_middles(ok: np.ndarray) -> np.ndarray:
+    """k per row of the oracle's (starts, WAITS) table: the middle of the first run of succeeding
+    waits (-1 where none succeeds)."""
     ks = []
     for row in ok:
         hits = np.flatnonzero(row)
@@ -61,23 +63,15 @@ def trained_weights(run_dir: str, names, variant, n_seeds: int) -> dict:
     from airhockey_jax.report import load_run
 
     run, _, _, state, _ = load_run(run_dir)
-    have = [c.name for c in run.conditions]
-    out = {}
-    for name in names:
-        full = f"{name}@{variant}" if variant else name
-        if full not in have or run.n_seeds != n_seeds:
-            raise SystemExit(f"{run_dir} has no condition {full!r} with {n_seeds} seeds; it has {have} x {run.n_seeds}")
-        ci = have.index(full)
-        out[name] = [np.asarray(state.weights[ci * n_seeds + s]) for s in range(n_seeds)]
-    return out
+    if run.n_seeds != n_seeds:
+        raise ConfigError(f"{run_dir} has {run.n_seeds} seeds, not {n_seeds}")
+    return {name: [np.asarray(state.weights[lane_of(run, f"{name}@{variant}" if variant else name, s)[0]])
+                   for s in range(n_seeds)] for name in names}
 
 
 def main(names, overrides, trained_dir=None, variant=None):
     run = build_run_config(compose(["+experiment=fidelity_screen", *overrides])[0])
-    have = [c.name for c in run.conditions]
-    missing = [n for n in names if n not in have]
-    if missing:
-        raise SystemExit(f"no condition(s) {missing} in the fidelity screen; it has {have}")
+    lanes = {name: [lane_of(run, name, s)[0] for s in range(run.n_seeds)] for name in names}
     env, agent = AirHockeyEnv(run.env), Agent(run.agent, run.env.control_dt_s)
     trained = trained_weights(trained_dir, names, variant, run.n_seeds) if trained_dir else None
     runner = Runner(run)
@@ -138,18 +132,15 @@ def main(names, overrides, trained_dir=None, variant=None):
           "rms logit | closed loop, greedy | closed loop, sampled |")
     print("|---|---|---|---|---|---|---|---|")
     for name in names:
-        ci = have.index(name)
-        c = run.conditions[ci]
-        speeds = np.round(np.arange(c.speed_min_mps, c.speed_max_mps + 1e-9, GRID_MPS), 4) if c.speed_max_mps > 0 else np.zeros(1)
-        ks = oracle_waits(env, c, speeds)
+        c = run.conditions[lanes[name][0] // S]
+        speeds = speed_grid(c, GRID_MPS)
+        rows = starts(c, speeds)
+        ks = first_window_middles(oracle(env, rows))
         use = ks >= 0
-        h = np.deg2rad(c.heading_deg)
-        starts = jnp.asarray([(c.x_m, c.y_m, v * np.cos(h), v * np.sin(h)) for v in speeds[use]], jnp.float32)
-        for s in range(S):
-            lane = ci * S + s
+        for s, lane in enumerate(lanes[name]):
             reservoir = jax.tree.map(lambda x: x[lane], fresh.reservoir)
             condition = jax.tree.map(lambda x: x[lane], runner.conditions)
-            X, y, m = feats(reservoir, condition, starts, jnp.asarray(ks[use]))
+            X, y, m = feats(reservoir, condition, jnp.asarray(rows[use], jnp.float32), jnp.asarray(ks[use]))
             X, y, m = X.reshape(-1, X.shape[-1]), y.reshape(-1), m.reshape(-1).astype(jnp.float32)
             w = fit_j(X, y, m)
             acc, along, logit = measures_j(w, X, y, m)
@@ -168,13 +159,12 @@ def main(names, overrides, trained_dir=None, variant=None):
 if __name__ == "__main__":
     argv = sys.argv[1:]
     cut = argv.index("--") if "--" in argv else len(argv)
-    args, overrides = argv[:cut], argv[cut + 1:]
-    opts = {}
-    for flag in ("--trained", "--variant"):
-        if flag in args:
-            i = args.index(flag)
-            opts[flag] = args[i + 1]
-            del args[i:i + 2]
-    if not args:
-        raise SystemExit(__doc__)
-    main(args, overrides, opts.get("--trained"), opts.get("--variant"))
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("conditions", nargs="+")
+    ap.add_argument("--trained", help="a finished run whose trained readouts to measure beside the fitted ones")
+    ap.add_argument("--variant", help="the run's readout variant (conditions <name>@VARIANT)")
+    a = ap.parse_args(argv[:cut])
+    try:
+        main(a.conditions, argv[cut + 1:], a.trained, a.variant)
+    except ConfigError as e:
+        ap.error(str(e))

@@ -18,9 +18,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from airhockey_jax.config import ConfigError
 from airhockey_jax.env import AirHockeyEnv
+from airhockey_jax.export import lane_of
 from airhockey_jax.report import load_run
-from difficulty import SPEED_STEP_MPS, WAITS, oracle
+from difficulty import WAITS, oracle, speed_grid, starts
 
 EARLY_STEPS = 15  # the control steps in which the slowest pucks' strokes must start
 SHOWN_STEPS = (0, 7, 14)
@@ -41,23 +43,19 @@ def ranges(ks) -> str:
 
 def main(run_dir: str, condition: str, n_sampled: int) -> None:
     run, runner, _, state, _ = load_run(run_dir)
-    names = [c.name for c in run.conditions]
-    if condition not in names:
-        raise SystemExit(f"the run has no condition {condition!r}; it has {names}")
-    c = run.conditions[names.index(condition)]
     S = run.n_seeds
-    lanes = np.arange(names.index(condition) * S, (names.index(condition) + 1) * S)
+    lanes = np.array([lane_of(run, condition, s)[0] for s in range(S)])
+    c = run.conditions[lanes[0] // S]
     pick = lambda tree: jax.tree.map(lambda x: x[lanes], tree)
     st, cond = pick(state), pick(runner.conditions)
-    speeds = np.round(np.arange(c.speed_min_mps, c.speed_max_mps + 1e-9, SPEED_STEP_MPS), 3)
-    h = np.deg2rad(c.heading_deg)
-    ok = oracle(AirHockeyEnv(run.env), np.array([(c.x_m, c.y_m, v * np.cos(h), v * np.sin(h)) for v in speeds]))
+    speeds = speed_grid(c)
+    ok = oracle(AirHockeyEnv(run.env), starts(c, speeds))
 
     fns = runner.fns
     keys = jax.random.split(jax.random.fold_in(jax.random.key(run.seed), 20_000_011), n_sampled)
 
     def at_speed(weights, reservoir, condition, v):
-        task = condition.task.replace(speed_min_mps=v, speed_max_mps=v, x_window_m=0.0 * v, y_window_m=0.0 * v)
+        task = condition.task.replace(speed_min_mps=v, speed_max_mps=v, x_window_m=jnp.zeros_like(v), y_window_m=jnp.zeros_like(v))
         condition = condition.replace(task=task)
         summ, _, traj = fns.episode(weights, reservoir, condition, keys[0], True)
         fwd = (traj["action"] == 1) & traj["valid"]
@@ -94,4 +92,7 @@ if __name__ == "__main__":
     ap.add_argument("condition")
     ap.add_argument("--sampled", type=int, default=16, help="sampled-policy episodes per speed and seed")
     a = ap.parse_args()
-    main(a.run_dir, a.condition, a.sampled)
+    try:
+        main(a.run_dir, a.condition, a.sampled)
+    except ConfigError as e:
+        ap.error(str(e))
