@@ -352,6 +352,9 @@ class ReadoutConfig:
     mean_direction_damping: float = 0.0
     # 0: Eq. 1's constant step. > 0: update k (from 0) uses learning_rate x min(1, (k + 1) / warmup_updates)
     warmup_updates: int = 0
+    # 0: Eq. 1's constant step. > 0: a step-size schedule (the paper gives no alpha, constant or not):
+    # update k (from 0) uses learning_rate x 2^(-k / lr_half_life_updates), multiplied with any warm-up
+    lr_half_life_updates: float = 0.0
 
     def validate(self) -> None:
         _check(self.n_actions == 2, "readout.n_actions must be 2 (home, forward)")
@@ -363,6 +366,8 @@ class ReadoutConfig:
         _check(self.init_std >= 0, "readout.init_std must be >= 0")
         _check(0 <= self.baseline_rate <= 1, f"readout.baseline_rate must be in [0, 1], got {self.baseline_rate}")
         _check(self.warmup_updates >= 0, f"readout.warmup_updates must be >= 0, got {self.warmup_updates}")
+        _check(self.lr_half_life_updates >= 0,
+               f"readout.lr_half_life_updates must be >= 0, got {self.lr_half_life_updates}")
         _check(0 <= self.mean_direction_damping < 1,
                f"readout.mean_direction_damping must be in [0, 1), got {self.mean_direction_damping}")
 
@@ -370,7 +375,7 @@ class ReadoutConfig:
 # The ReadoutConfig fields that may differ between the lanes of one program (learner variants,
 # a condition's own rule): the learning rule reads them from `readout.RuleParams`, a condition or
 # variant sets them through `ReadoutOverrides` (below); both are built from this list.
-LANE_RULE_FIELDS = ("learning_rate", "mean_direction_damping", "warmup_updates", "baseline_rate")
+LANE_RULE_FIELDS = ("learning_rate", "mean_direction_damping", "warmup_updates", "baseline_rate", "lr_half_life_updates")
 
 
 @dataclasses.dataclass(frozen=True)

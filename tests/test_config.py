@@ -40,6 +40,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         ({"env": {"mjx_impl": "warp", "warp_max_lanes": 0}}, "warp_max_lanes must be >= 1"),
         ({"env": {"mjx_impl": "planar", "planar_kernel": "triton"}}, "planar_kernel must be"),
         ({"agent": {"readout": {"warmup_updates": -1}}}, "warmup_updates must be >= 0"),
+        ({"agent": {"readout": {"lr_half_life_updates": -5.0}}}, "lr_half_life_updates must be >= 0"),
         ({"readout_variants": [{"name": "a"}, {"name": "a"}]}, "unique"),
         ({"readout_variants": [{"name": "x@y"}]}, "without '@'"),
         ({"readout_variants": [{"name": "v", "readout": {"mean_direction_damping": 1.5}}]},

@@ -88,11 +88,16 @@ def test_update_is_sgd_on_the_two_trials(baseline_rate, damping, warmup):
 
 
 def test_warmup_ramps_the_step_linearly():
-    """readout.warmup_updates = 4: updates 0..5 step by lr x 1/4, 2/4, 3/4, 1, 1, 1."""
+    """readout.warmup_updates = 4: updates 0..5 step by lr x 1/4, 2/4, 3/4, 1, 1, 1; with
+    readout.lr_half_life_updates = 2 as well, update k's step is also halved every 2 updates."""
     rule = ro.rule_params(dataclasses.replace(ReadoutConfig(), learning_rate=0.1, warmup_updates=4))
     steps = [float(ro.step_size(rule, jnp.int32(k))) for k in range(6)]
     np.testing.assert_allclose(steps, 0.1 * np.array([0.25, 0.5, 0.75, 1.0, 1.0, 1.0]), rtol=1e-6)
     plain = ro.rule_params(ReadoutConfig())  # warmup_updates = 0: Eq. 1's constant step from the first update
     assert [float(ro.step_size(plain, jnp.int32(k))) for k in (0, 7)] == [pytest.approx(ReadoutConfig().learning_rate)] * 2
+    decayed = ro.rule_params(dataclasses.replace(ReadoutConfig(), learning_rate=0.1, warmup_updates=2,
+                                                 lr_half_life_updates=2.0))
+    steps = [float(ro.step_size(decayed, jnp.int32(k))) for k in range(5)]  # ramp x 2^(-k / 2)
+    np.testing.assert_allclose(steps, 0.1 * np.array([0.5, 2 ** -0.5, 0.5, 2 ** -1.5, 0.25]), rtol=1e-6)
     opt = ro.make_optimizer(ReadoutConfig())  # the direction at unit step: optax descends, -grad
     assert float(opt.update(jnp.ones(3), opt.init(jnp.zeros(3)), jnp.zeros(3))[0][0]) == -1.0

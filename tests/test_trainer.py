@@ -21,7 +21,8 @@ from tiny import BACKEND_COMPILE, LATERAL, _cond, _with_baseline, tiny_run
 def test_readout_variants_are_lanes_equal_to_their_own_runs():
     """A run with readout variants gives each variant's lanes the results of a run with that
     variant's settings as the run's own agent.readout (the rule is per lane, not per program)."""
-    alt = ReadoutOverrides(learning_rate=3e-3, mean_direction_damping=0.9, warmup_updates=2, baseline_rate=0.5)
+    alt = ReadoutOverrides(learning_rate=3e-3, mean_direction_damping=0.9, warmup_updates=2, baseline_rate=0.5,
+                           lr_half_life_updates=1.0)  # every lane rule field set
     both = tiny_run(conditions=(LATERAL,), readout_variants=(ReadoutVariant("base"), ReadoutVariant("alt", alt)))
     assert [c.name for c in both.conditions] == ["lateral@base", "lateral@alt"]
     readout = dataclasses.replace(both.agent.readout, **{k: v for k, v in dataclasses.asdict(alt).items()})

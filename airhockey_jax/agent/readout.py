@@ -69,8 +69,8 @@ RuleParams = chex.dataclass(type("RuleParams", (), {
     "__doc__": """The learning rule's per-lane settings (a pytree, so one program can vmap over
     learner variants): the ReadoutConfig fields named in `config.LANE_RULE_FIELDS`, each a ()
     float32 array (learning_rate: alpha of Eq. 1; mean_direction_damping: c of
-    damp_mean_direction, 0 = Eq. 1; warmup_updates: 0 = Eq. 1's constant step; baseline_rate:
-    0 = Eq. 1, no reward baseline).""",
+    damp_mean_direction, 0 = Eq. 1; warmup_updates and lr_half_life_updates: 0 = Eq. 1's
+    constant step; baseline_rate: 0 = Eq. 1, no reward baseline).""",
     "__module__": __name__,
     "__annotations__": {name: jnp.ndarray for name in LANE_RULE_FIELDS},
 }))
@@ -81,11 +81,13 @@ def rule_params(cfg: ReadoutConfig) -> RuleParams:
 
 
 def step_size(rule: RuleParams, updates_done) -> jnp.ndarray:
-    """The step size of update k = updates_done (from 0): Eq. 1's constant alpha, or with a linear
-    warm-up over N = warmup_updates updates alpha x min(1, (k + 1) / N)."""
-    n = rule.warmup_updates
+    """The step size of update k = updates_done (from 0): Eq. 1's constant alpha, times a linear
+    warm-up over N = warmup_updates updates, min(1, (k + 1) / N), where N > 0, and times an
+    exponential decay with half-life H = lr_half_life_updates updates, 2^(-k / H), where H > 0."""
+    n, h = rule.warmup_updates, rule.lr_half_life_updates
     ramp = jnp.minimum(1.0, (updates_done + 1) / jnp.maximum(n, 1.0))
-    return rule.learning_rate * jnp.where(n > 0, ramp, 1.0)
+    decay = jnp.exp2(-updates_done / jnp.maximum(h, 1e-6))
+    return rule.learning_rate * jnp.where(n > 0, ramp, 1.0) * jnp.where(h > 0, decay, 1.0)
 
 
 def make_optimizer(cfg: ReadoutConfig) -> optax.GradientTransformation:
