@@ -19,6 +19,7 @@ sgd_hi='[{name: lr5e-7, readout: {learning_rate: 5e-7}}, {name: lr1e-6, readout:
 adam='[{name: lr1e-4, readout: {learning_rate: 1e-4}}, {name: lr3e-5, readout: {learning_rate: 3e-5}}]'
 adam_mid='[{name: lr1e-4, readout: {learning_rate: 1e-4}}, {name: lr2.5e-4, readout: {learning_rate: 2.5e-4}}]'
 adam_pred='[{name: lr1e-3, readout: {learning_rate: 1e-3}}, {name: lr8e-3, readout: {learning_rate: 8e-3}}]'  # up to the predecessor's step in this filter's units
+adam_decay='[{name: lr1e-4_hl250, readout: {learning_rate: 1e-4, lr_half_life_updates: 250}}, {name: lr2.5e-4_hl250, readout: {learning_rate: 2.5e-4, lr_half_life_updates: 250}}]'  # halved every 250 updates (500 episodes)
 adam_hi='[{name: lr1e-3, readout: {learning_rate: 1e-3}}, {name: lr4e-3, readout: {learning_rate: 4e-3}}]'  # up to the predecessor's 0.004
 ref="env.table.puck_damping_Nspm=0.005"  # the reference model's puck damping: every probe names its physics
 nofric="env.table.puck_damping_Nspm=0.0"
@@ -53,6 +54,7 @@ def candidates_adam "$ref $elastic $width agent.readout.optimizer=adam|$adam"  #
 # the predecessor's readout start N(0, 0.1): its filter adds 5 (1 - exp(-0.5)) = 1.97 times the counts where ours adds them once, so 0.2 here
 def predecessor_init "$ref agent.readout.optimizer=adam agent.readout.init_std=0.2|$adam_pred"
 def sparse_inputs "$nofric agent.readout.optimizer=adam agent.reservoir.weight_pA=30.0|$adam_mid"  # half the input weight: sparser, more selective responses
+def frictionless_adam_decay "$nofric agent.readout.optimizer=adam|$adam_decay"  # frictionless_adam with a decaying step
 def adaptation "$nofric agent.readout.optimizer=adam agent.reservoir.ahp_jump_pA=400.0|$adam_mid"  # 10x the adaptation jump: responses to change
 names=("$@"); [ ${#names[@]} -eq 0 ] && names=("${order[@]}")
 for name in "${names[@]}"; do
