@@ -54,6 +54,10 @@ def candidates_adam "$ref $elastic $width agent.readout.optimizer=adam|$adam"  #
 # the predecessor's readout start N(0, 0.1): its filter adds 5 (1 - exp(-0.5)) = 1.97 times the counts where ours adds them once, so 0.2 here
 def predecessor_init "$ref agent.readout.optimizer=adam agent.readout.init_std=0.2|$adam_pred"
 def sparse_inputs "$nofric agent.readout.optimizer=adam agent.reservoir.weight_pA=30.0|$adam_mid"  # half the input weight: sparser, more selective responses
+# the predecessor's NMDA-type input synapses (the chip's slow synapse, about 100 ms), at a tenth of
+# the jump so that the mean input current (jump x rate x tau) stays the default's
+def nmda_synapse "$ref agent.reservoir.tau_syn_ms=100.0 agent.reservoir.weight_pA=6.0|$sgd"
+def chip_noise "$ref agent.reservoir.noise_pA=50.0|$sgd"  # white membrane noise: a stationary I_mem std of about 50 sqrt(tau_mem / 2 dt) = 160 pA
 def frictionless_adam_decay "$nofric agent.readout.optimizer=adam|$adam_decay"  # frictionless_adam with a decaying step
 def adaptation "$nofric agent.readout.optimizer=adam agent.reservoir.ahp_jump_pA=400.0|$adam_mid"  # 10x the adaptation jump: responses to change
 names=("$@"); [ ${#names[@]} -eq 0 ] && names=("${order[@]}")
