@@ -59,6 +59,10 @@ def sparse_inputs "$nofric agent.readout.optimizer=adam agent.reservoir.weight_p
 def nmda_synapse "$ref agent.reservoir.tau_syn_ms=100.0 agent.reservoir.weight_pA=6.0|$sgd"
 def chip_noise "$ref agent.reservoir.noise_pA=50.0|$sgd"  # white membrane noise: a stationary I_mem std of about 50 sqrt(tau_mem / 2 dt) = 160 pA
 def frictionless_adam_decay "$nofric agent.readout.optimizer=adam|$adam_decay"  # frictionless_adam with a decaying step
+# a quarter of the input weight: 35 % of the neurons active per step instead of 92 %, and 41 % of
+# the features' second moment varying within an episode instead of 10.5 % (feature_structure.py)
+def sparse_15 "$ref agent.reservoir.weight_pA=15.0|$sgd_hi"
+def sparse_15_adam_decay "$nofric agent.readout.optimizer=adam agent.reservoir.weight_pA=15.0|$adam_decay"
 def adaptation "$nofric agent.readout.optimizer=adam agent.reservoir.ahp_jump_pA=400.0|$adam_mid"  # 10x the adaptation jump: responses to change
 names=("$@"); [ ${#names[@]} -eq 0 ] && names=("${order[@]}")
 for name in "${names[@]}"; do
