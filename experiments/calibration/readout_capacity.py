@@ -30,7 +30,7 @@ import optax
 
 from airhockey_jax.agent.agent import Agent
 from airhockey_jax.config import ConfigError
-from airhockey_jax.env import AirHockeyEnv
+from airhockey_jax.env import AirHockeyEnv, rollout
 from airhockey_jax.experiment import build_run_config, compose
 from airhockey_jax.export import lane_of
 from airhockey_jax.runner import Runner
@@ -76,24 +76,21 @@ def main(names, overrides, trained_dir=None, variant=None):
     trained = trained_weights(trained_dir, names, variant, run.n_seeds) if trained_dir else None
     runner = Runner(run)
     fresh = runner.init(runner.keys, runner.conditions)
-    fns, S, T = runner.fns, run.n_seeds, run.env.max_steps
-    zero_w = jnp.zeros((run.agent.reservoir.n_neurons, 2))
+    fns, S = runner.fns, run.n_seeds
 
     def features(reservoir, condition, start, k):
         """Filtered counts (T, N), oracle actions (T,) and the valid mask along the oracle's stroke."""
-        obs, es = env.reset_to(start[:2], start[2:])
-        st = agent.reset(obs, reservoir, condition.encoder)
+        obs0, es = env.reset_to(start[:2], start[2:])
+        traj = rollout(env, es, lambda obs, t: (t >= k).astype(jnp.int32), condition.task)
+        seen = jnp.concatenate([obs0[None], traj["obs"][:-1]])  # the observation each action follows
+        k_noise = jax.random.split(jax.random.key(0))[1]
 
-        def body(carry, t):
-            es, obs, st, ended = carry
-            st, _, _ = agent.act(st, obs, zero_w, reservoir, condition.encoder, jax.random.key(0), True)
-            action = (t >= k).astype(jnp.int32)
-            obs2, es2, _, done, _ = env.step(es, action, condition.task)
-            keep = lambda new, old: jnp.where(ended, old, new)
-            return (jax.tree.map(keep, es2, es), keep(obs2, obs), st, ended | done), (st.filtered, action, ~ended)
+        def body(st, obs):
+            st, _ = agent.observe(st, obs, reservoir, condition.encoder, k_noise)
+            return st, st.filtered
 
-        _, out = jax.lax.scan(body, (es, obs, st, jnp.zeros((), bool)), jnp.arange(T))
-        return out
+        _, filtered = jax.lax.scan(body, agent.reset(obs0, reservoir, condition.encoder), seen)
+        return filtered, traj["action"], traj["valid"]
 
     def measures(w, X, y, m):
         """Accuracy on the oracle's actions, share of |w|^2 along the mean feature direction, rms logit."""
