@@ -20,6 +20,8 @@ adam='[{name: lr1e-4, readout: {learning_rate: 1e-4}}, {name: lr3e-5, readout: {
 adam_mid='[{name: lr1e-4, readout: {learning_rate: 1e-4}}, {name: lr2.5e-4, readout: {learning_rate: 2.5e-4}}]'
 adam_pred='[{name: lr1e-3, readout: {learning_rate: 1e-3}}, {name: lr8e-3, readout: {learning_rate: 8e-3}}]'  # up to the predecessor's step in this filter's units
 adam_decay='[{name: lr1e-4_hl250, readout: {learning_rate: 1e-4, lr_half_life_updates: 250}}, {name: lr2.5e-4_hl250, readout: {learning_rate: 2.5e-4, lr_half_life_updates: 250}}]'  # halved every 250 updates (500 episodes)
+adam_halflife='[{name: lr1e-4_hl500, readout: {learning_rate: 1e-4, lr_half_life_updates: 500}}, {name: lr1.5e-4_hl150, readout: {learning_rate: 1.5e-4, lr_half_life_updates: 150}}]'  # the half-life either side of 250
+sgd_decay='[{name: lr1e-6_hl250, readout: {learning_rate: 1e-6, lr_half_life_updates: 250}}, {name: lr2e-6_hl250, readout: {learning_rate: 2e-6, lr_half_life_updates: 250}}]'  # Eq. 1 as a plain step, 4-8x the default, halved every 250 updates
 adam_hi='[{name: lr1e-3, readout: {learning_rate: 1e-3}}, {name: lr4e-3, readout: {learning_rate: 4e-3}}]'  # up to the predecessor's 0.004
 ref="env.table.puck_damping_Nspm=0.005"  # the reference model's puck damping: every probe names its physics
 nofric="env.table.puck_damping_Nspm=0.0"
@@ -63,6 +65,8 @@ def frictionless_adam_decay "$nofric agent.readout.optimizer=adam|$adam_decay"  
 # the features' second moment varying within an episode instead of 10.5 % (feature_structure.py)
 def sparse_15 "$ref agent.reservoir.weight_pA=15.0|$sgd_hi"
 def sparse_15_adam_decay "$nofric agent.readout.optimizer=adam agent.reservoir.weight_pA=15.0|$adam_decay"
+def frictionless_adam_halflife "$nofric agent.readout.optimizer=adam|$adam_halflife"
+def frictionless_sgd_decay "$nofric|$sgd_decay"  # the decaying step without Adam
 def adaptation "$nofric agent.readout.optimizer=adam agent.reservoir.ahp_jump_pA=400.0|$adam_mid"  # 10x the adaptation jump: responses to change
 names=("$@"); [ ${#names[@]} -eq 0 ] && names=("${order[@]}")
 for name in "${names[@]}"; do
