@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from airhockey_jax import results, rundir
+from airhockey_jax import catalogue, results, rundir
 from airhockey_jax.config import ConfigError, readout_of
 from airhockey_jax.experiment import build_run_config, compose, to_dict
 
@@ -35,7 +35,7 @@ from airhockey_jax.experiment import build_run_config, compose, to_dict
 def experiment_conditions(name: str) -> list:
     """Condition names of experiment `name` (conf/experiment/<name>.yaml, with its `defaults`)."""
     data, _ = compose([f"+experiment={name}"])
-    return [c["name"] for c in data["conditions"]]
+    return [c["name"] for c in catalogue.expand(list(data["conditions"]))]
 
 
 def load_run(run_dir: str, compilation_cache: bool = False):

@@ -130,6 +130,15 @@ def test_experiments_compose_and_validate(name):
         assert rules["damped_warmup10"] == dataclasses.replace(rules["damped"], warmup_updates=10)
 
 
+def test_report_finds_an_experiments_conditions_declared_by_name():
+    from airhockey_jax.experiment import compose
+    from airhockey_jax.report import experiment_conditions
+
+    for name in ("encoding_range", "paper"):  # conditions named from conf/conditions.yaml
+        assert experiment_conditions(name) == [c.name for c in build_run_config(compose([f"+experiment={name}"])[0]).conditions]
+    assert experiment_conditions("encoding_range")[0] == "speed_0.7-0.9"
+
+
 def test_cli_rejects_unknown_experiment_and_bad_values():
     cmd = [sys.executable, "-m", "airhockey_jax.sweep"]
     bad = subprocess.run(cmd + ["+experiment=nope"], capture_output=True, text=True, cwd=ROOT)
