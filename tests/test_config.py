@@ -131,7 +131,6 @@ def test_experiments_compose_and_validate(name):
 
 
 def test_report_finds_an_experiments_conditions_declared_by_name():
-    from airhockey_jax.experiment import compose
     from airhockey_jax.report import experiment_conditions
 
     for name in ("encoding_range", "paper"):  # conditions named from conf/conditions.yaml
