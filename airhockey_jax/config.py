@@ -220,15 +220,21 @@ def table_bounds_robot(table: TableConfig) -> Tuple[float, float, float, float]:
 
 
 def check_puck_start(table: TableConfig, x_m: float, y_m: float, x_window_m: float = 0.0,
-                     speed_min_mps: float = 0.0, speed_max_mps: float = 0.0, y_window_m: float = 0.0) -> None:
-    """ConfigError unless the start distribution (robot frame) keeps the puck on the table and its
-    speed range is ordered and non-negative."""
+                     speed_min_mps: float = 0.0, speed_max_mps: float = 0.0, y_window_m: float = 0.0,
+                     speeds_mps: Tuple[float, ...] = ()) -> None:
+    """ConfigError unless the start distribution (robot frame) keeps the puck on the table, its
+    speed range is ordered and non-negative and a speed set lies inside that range."""
     x_lo, x_hi, y_lo, y_hi = table_bounds_robot(table)
     r = table.puck_radius_m
     _check(x_window_m >= 0, f"x_window_m must be >= 0, got {x_window_m}")
     _check(y_window_m >= 0, f"y_window_m must be >= 0, got {y_window_m}")
     _check(speed_min_mps >= 0 and speed_max_mps >= 0, f"speeds must be >= 0, got [{speed_min_mps}, {speed_max_mps}]")
     _check(speed_min_mps <= speed_max_mps, f"speed range has min > max: [{speed_min_mps}, {speed_max_mps}] m/s")
+    _check(all(isinstance(v, (int, float)) and math.isfinite(v) for v in speeds_mps),
+           f"speeds_mps must be finite numbers, got {list(speeds_mps)}")
+    _check(all(speed_min_mps <= v <= speed_max_mps for v in speeds_mps),
+           f"speeds_mps {list(speeds_mps)} must lie in [speed_min_mps, speed_max_mps] = [{speed_min_mps}, "
+           f"{speed_max_mps}] m/s (the range the encoder's velocity tuning spans)")
     xa, xb = x_m - x_window_m / 2, x_m + x_window_m / 2
     ya, yb = y_m - y_window_m / 2, y_m + y_window_m / 2
     _check(x_lo + r <= xa and xb <= x_hi - r and y_lo + r <= ya and yb <= y_hi - r,
@@ -486,6 +492,9 @@ class ConditionConfig:
     speed_min_mps: float = 0.0
     speed_max_mps: float = 0.0
     heading_deg: float = -90.0  # launch direction, 0 = +x (away from the robot), -90 = toward -y
+    # non-empty: the speed is drawn uniformly from this set (m/s, each inside [speed_min_mps,
+    # speed_max_mps]) instead of uniformly from the range
+    speeds_mps: Tuple[float, ...] = ()
     panel: str = ""  # Fig. 2c panel this condition is drawn in ("" = the run's name)
     readout: ReadoutOverrides = ReadoutOverrides()
     # the observation model (agent/sensor.py): Gaussian noise on the puck's observed position (m)
@@ -572,7 +581,8 @@ class RunConfig:
             raise ConfigError("readout_variants are expanded into the conditions first (experiment.expand_variants)")
         for c in self.conditions:
             try:
-                check_puck_start(self.env.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps, c.y_window_m)
+                check_puck_start(self.env.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps, c.y_window_m,
+                                 c.speeds_mps)
                 readout_of(self.agent.readout, c).validate()
             except ConfigError as e:
                 raise ConfigError(f"condition {c.name!r}: {e}") from None

@@ -20,6 +20,7 @@ moving away from the base and too slow to coast past the success line.
 from __future__ import annotations
 
 import math
+from typing import Tuple
 
 import chex
 import jax
@@ -41,7 +42,8 @@ class TaskParams:
 
     Start x is uniform in [x_m - x_window_m / 2, x_m + x_window_m / 2], start y uniform in
     [y_m - y_window_m / 2, y_m + y_window_m / 2], the speed uniform in [speed_min_mps,
-    speed_max_mps] along heading_rad (0 = +x).
+    speed_max_mps] along heading_rad (0 = +x), or, where n_speeds > 0, uniform over the set
+    speed_set_mps[:n_speeds] (the slots past n_speeds pad conditions to one shape).
     """
 
     x_m: jnp.ndarray
@@ -51,6 +53,8 @@ class TaskParams:
     speed_min_mps: jnp.ndarray
     speed_max_mps: jnp.ndarray
     heading_rad: jnp.ndarray
+    speed_set_mps: jnp.ndarray  # (slots,) m/s
+    n_speeds: jnp.ndarray  # () int32; 0: the speed range
 
 
 def make_task(
@@ -62,12 +66,19 @@ def make_task(
     speed_max_mps: float = 0.0,
     heading_rad: float = -math.pi / 2,
     y_window_m: float = 0.0,
+    speeds_mps: Tuple[float, ...] = (),
+    speed_slots: int = 1,
 ) -> TaskParams:
-    """A validated `TaskParams`; raises `ConfigError` for a start outside the table or bad speeds."""
-    check_puck_start(cfg.table, x_m, y_m, x_window_m, speed_min_mps, speed_max_mps, y_window_m)
+    """A validated `TaskParams`; raises `ConfigError` for a start outside the table or bad speeds.
+    The speed set is padded to `speed_slots` entries (at least its length) so that conditions with
+    sets of different lengths stack into one pytree."""
+    check_puck_start(cfg.table, x_m, y_m, x_window_m, speed_min_mps, speed_max_mps, y_window_m, tuple(speeds_mps))
     f = lambda v: jnp.asarray(v, jnp.float32)
+    slots = max(speed_slots, len(speeds_mps), 1)
+    speed_set = list(speeds_mps) + [0.0] * (slots - len(speeds_mps))
     return TaskParams(x_m=f(x_m), y_m=f(y_m), x_window_m=f(x_window_m), y_window_m=f(y_window_m),
-                      speed_min_mps=f(speed_min_mps), speed_max_mps=f(speed_max_mps), heading_rad=f(heading_rad))
+                      speed_min_mps=f(speed_min_mps), speed_max_mps=f(speed_max_mps), heading_rad=f(heading_rad),
+                      speed_set_mps=f(speed_set), n_speeds=jnp.asarray(len(speeds_mps), jnp.int32))
 
 
 @chex.dataclass
@@ -118,7 +129,10 @@ class AirHockeyEnv:
         kx, kv = jax.random.split(key)
         x = task.x_m + (jax.random.uniform(kx) - 0.5) * task.x_window_m
         y = task.y_m + (jax.random.uniform(jax.random.fold_in(kx, 1)) - 0.5) * task.y_window_m
-        speed = jax.random.uniform(kv, minval=task.speed_min_mps, maxval=task.speed_max_mps)
+        in_range = jax.random.uniform(kv, minval=task.speed_min_mps, maxval=task.speed_max_mps)
+        u = jax.random.uniform(kv)  # the same draw on [0, 1): the set's index
+        pick = jnp.minimum((u * task.n_speeds).astype(jnp.int32), jnp.maximum(task.n_speeds - 1, 0))
+        speed = jnp.where(task.n_speeds > 0, task.speed_set_mps[pick], in_range)
         v = speed * jnp.stack([jnp.cos(task.heading_rad), jnp.sin(task.heading_rad)])
         return jnp.stack([x, y]), v
 

@@ -14,7 +14,7 @@ def test_declared_names_and_like_resolve_to_the_declared_fields():
     run = build_run_config(data)
     named, probe, inline = run.conditions
     assert (named.name, named.y_m, named.speed_min_mps, named.speed_max_mps, named.panel) == (
-        "speed_0.7-0.9", 0.45, 0.7, 0.9, "encoding range")
+        "speed_0.7-0.9", -0.30, 0.7, 0.9, "encoding range")
     assert probe.name == "probe" and probe.y_m == 0.3 and probe.speed_max_mps == 0.9
     assert inline.name == "inline" and inline.x_m == 1.1 and inline.speed_max_mps == 0.0  # the dataclass defaults
     assert catalogue.paper_targets()["speed_0.7-0.9"] == (0.97, 150, "above 97 % within about 150 episodes")

@@ -9,7 +9,10 @@ start decides whether that timing succeeds (Eq. 2). Per condition and geometry i
 - best fixed wait: the share that the best single k hits (a timing blind to the observation);
 - oracle: the share that some k hits (the ceiling of any wait-then-forward policy);
 - waits: the range of the earliest successful k over the speeds that some k hits (how much the
-  policy must read the speed to time its stroke).
+  policy must read the speed to time its stroke);
+- strike and correct: the share that some "forward k1 steps, home k2 steps, then forward"
+  (k1 in STRIKES, k2 in RETURNS) or some wait hits: the paper's "early commitment ... followed
+  by precisely timed corrective maneuvers"; and the share the best single such pair hits.
 
     python experiments/calibration/difficulty.py [GEOMETRY ...]
 
@@ -34,6 +37,8 @@ from airhockey_jax.env import AirHockeyEnv, rollout
 from airhockey_jax.experiment import build_run_config, compose
 
 WAITS = np.arange(50)
+STRIKES = np.arange(1, 16, 2)  # k1: control steps of the first forward stroke
+RETURNS = np.arange(2, 42, 2)  # k2: control steps back toward home before the second stroke
 SPEED_STEP_MPS = 0.1
 
 
@@ -55,6 +60,8 @@ def geometry(name: str):
         "stroke_0.55": (stroke(0.55), None),
         "stroke_0.85": (stroke(0.85), None),
         "stroke_1.00": (stroke(1.00), None),
+        "start_y_-0.35": (env, -0.35),
+        "start_y_-0.25": (env, -0.25),
     }[name]
 
 
@@ -87,6 +94,21 @@ def oracle(env: AirHockeyEnv, starts: np.ndarray) -> np.ndarray:
     return np.asarray(jax.jit(jax.vmap(jax.vmap(one, (None, 0)), (0, None)))(starts, jnp.asarray(WAITS)))
 
 
+def corrections(env: AirHockeyEnv, starts: np.ndarray) -> np.ndarray:
+    """(starts, STRIKES x RETURNS) bool: does "forward k1 steps, home k2 steps, then forward"
+    succeed (Eq. 2) from each start (x, y, vx, vy) in the robot frame (m, m/s)?"""
+    k1, k2 = (a.ravel() for a in np.meshgrid(STRIKES, RETURNS, indexing="ij"))
+
+    def one(s, a, b):
+        _, state = env.reset_to(s[:2], s[2:])
+        traj = rollout(env, state, lambda obs, t: ((t < a) | (t >= a + b)).astype(jnp.int32))
+        return traj["success"].any()
+
+    starts = jnp.asarray(starts, jnp.float32)
+    run = jax.jit(jax.vmap(jax.vmap(one, (None, 0, 0)), (0, None, None)))
+    return np.asarray(run(starts, jnp.asarray(k1), jnp.asarray(k2)))
+
+
 def table_for(name: str, conditions) -> list:
     env_cfg, start_y = geometry(name)
     env = AirHockeyEnv(env_cfg)
@@ -97,24 +119,27 @@ def table_for(name: str, conditions) -> list:
         keys = [tuple(np.round(row, 6)) for row in starts(c, speed_grid(c), y)]
         picks.append((c.name, [grid.setdefault(k, len(grid)) for k in keys]))
     ok = oracle(env, np.array(list(grid)))
+    fix = corrections(env, np.array(list(grid)))
     out = []
     for cname, rows in picks:
-        o = ok[rows]
+        o, f = ok[rows], fix[rows]
         hit = o.any(1)
         first = np.argmax(o, 1)[hit]
         waits = f"{first.min()}-{first.max()}" if hit.any() else "none"
-        out.append((cname, o[:, 0].mean(), o.mean(0).max(), hit.mean(), waits))
+        out.append((cname, o[:, 0].mean(), o.mean(0).max(), hit.mean(), waits, (hit | f.any(1)).mean(), f.mean(0).max()))
     return out
 
 
 def main(names):
     conditions = build_run_config(compose(["+experiment=paper"])[0]).conditions
-    print("| geometry | condition | always forward | best fixed wait | oracle | earliest wait (steps) |")
-    print("|---|---|---|---|---|---|")
+    print("| geometry | condition | always forward | best fixed wait | oracle | earliest wait (steps) "
+          "| strike and correct, oracle | best fixed strike and correct |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in names:
-        for cname, fwd, fixed, oracle, waits in table_for(name, conditions):
-            print(f"| {name} | {cname} | {100 * fwd:.0f} % | {100 * fixed:.0f} % | {100 * oracle:.0f} % | {waits} |", flush=True)
+        for cname, fwd, fixed, oracle, waits, fix, fix_best in table_for(name, conditions):
+            print(f"| {name} | {cname} | {100 * fwd:.0f} % | {100 * fixed:.0f} % | {100 * oracle:.0f} % | {waits} "
+                  f"| {100 * fix:.0f} % | {100 * fix_best:.0f} % |", flush=True)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or ["reference", "frictionless", "reach_1.40", "start_y_0.30", "frictionless_reach_1.40"])
+    main(sys.argv[1:] or ["reference", "frictionless", "stroke_0.55", "stroke_0.85", "start_y_-0.35", "start_y_-0.25"])
