@@ -31,6 +31,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         ({"agent": {"readout": {"learning_rate": "fast"}}}, "learning_rate must be a number"),
         ({"agent": {"readout": {"optimizer": "rmsprop"}}}, "optimizer"),
         ({"conditions": [{"name": "bad", "speed_min_mps": 2.0, "speed_max_mps": 1.0}]}, "min > max"),
+        ({"conditions": [{"name": "set", "speed_min_mps": 1.0, "speed_max_mps": 1.5, "speeds_mps": [0.9]}]},
+         "condition 'set': speeds_mps \\[0.9\\] must lie in"),
         ({"conditions": [{"name": "off", "x_m": 2.6}]}, "outside the table"),
         ({"env": {"time_limit_s": -1.0}}, "time_limit_s"),
         ({"env": {"table": {"mjx_ls_iterations": 0}}}, "mjx_ls_iterations must be >= 1"),

@@ -199,6 +199,8 @@ def test_085s_primitives_respect_joint_velocity_limits(env_cfg):
         (dict(y_window_m=-0.1), "y_window_m"),
         (dict(x_m=1.0, y_m=0.45, y_window_m=0.10), "outside the table"),  # y up to 0.50 m, the puck's edge past the rim
         (dict(speed_min_mps=-1.0, speed_max_mps=1.0), "speeds"),
+        (dict(speed_min_mps=1.0, speed_max_mps=1.5, speeds_mps=(0.9, 1.2)), "must lie in"),
+        (dict(speed_min_mps=1.0, speed_max_mps=1.5, speeds_mps=(1.2, float("nan"))), "finite"),
     ],
 )
 def test_bad_task_params_rejected(env_cfg, kwargs, match):
@@ -222,6 +224,28 @@ def test_start_windows_draw_uniformly_and_leave_the_other_draws_alone(env_cfg):
     assert 0.25 <= y.min() < 0.26 and 0.34 < y.max() <= 0.35  # the whole window, nothing beyond it
     assert abs(np.mean(y) - 0.3) < 0.003 and abs(np.std(y) - 0.1 / np.sqrt(12)) < 0.002
     assert abs(np.corrcoef(y, np.asarray(xy1[:, 0]))[0, 1]) < 0.1  # independent of the x draw
+
+
+def test_speed_set_draws_each_speed_equally_and_a_range_draws_as_before(env_cfg):
+    """A speed set draws only its speeds, each about equally often, along the heading; a set padded
+    to more slots draws the same; a range draws exactly `uniform(key, min, max)`, the draw it had
+    before sets existed (so runs of range conditions keep their episodes)."""
+    env = AirHockeyEnv(env_cfg)
+    keys = jax.random.split(jax.random.key(5), 3000)
+    draw = lambda task: jax.vmap(env.sample_puck, (0, None))(keys, task)
+    speeds = (0.9, 1.0, 1.1, 1.2, 1.4, 1.5)
+    kw = dict(x_m=0.91, y_m=-0.30, speed_min_mps=0.9, speed_max_mps=1.5, heading_rad=np.pi / 2)
+    _, v = draw(make_task(env_cfg, speeds_mps=speeds, **kw))
+    _, v_padded = draw(make_task(env_cfg, speeds_mps=speeds, speed_slots=9, **kw))
+    np.testing.assert_array_equal(np.asarray(v), np.asarray(v_padded))
+    assert np.abs(np.asarray(v[:, 0])).max() < 1e-6  # along +y
+    values, counts = np.unique(np.asarray(v[:, 1]), return_counts=True)
+    np.testing.assert_allclose(values, speeds, rtol=1e-6)
+    assert counts.min() > 0.8 * 500 and counts.max() < 1.2 * 500
+    _, v_range = draw(make_task(env_cfg, **kw))
+    kv = jax.vmap(lambda k: jax.random.split(k)[1])(keys)
+    expected = jax.vmap(lambda k: jax.random.uniform(k, minval=0.9, maxval=1.5))(kv)
+    np.testing.assert_array_equal(np.asarray(v_range[:, 1]), np.asarray(expected * jnp.sin(jnp.float32(np.pi / 2))))
 
 
 def test_negative_time_limit_rejected():
