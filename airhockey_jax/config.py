@@ -119,19 +119,17 @@ class ArmConfig:
 class PrimitiveConfig:
     """Two motion primitives (paper Methods): task-space quintic splines to fixed targets.
 
-    The paper gives no durations. 0.7 s per primitive is calibrated on tuning seeds
-    (`experiments/calibration/`): it is the longest for which "wait k steps, then forward"
-    can still hit pucks of 1.0-1.5 m/s on their first pass (0.85 s cannot hit 1.5 m/s at all),
-    and it learned the lateral launch fastest (99 % after 400 episodes, against 80 % at 0.6 s
-    and 66 % at 0.5 s). A full home->forward stroke in 0.7 s peaks at 1.01x / 1.16x / 0.87x the
-    reference's joint velocity limits (0.83x / 0.96x / 0.72x at 0.85 s); the controller clips the
-    commanded velocity at the limits.
+    The paper gives no durations; 0.6 s per primitive is chosen on tuning seeds from the
+    authors' start (`experiments/setup/README.md`): of 0.45-0.85 s it meets the most of the
+    paper's Fig. 2c targets under Eq. 1 as printed. The puck crosses the centre line 0.2-0.4 s
+    after its launch, so a slower stroke reaches it only when the agent commits at once. A stroke
+    this fast commands joint velocities above the limits in places; the controller clips them.
     """
 
     home_xy_m: Tuple[float, float] = (0.70, 0.0)  # action 0, robot frame
     forward_xy_m: Tuple[float, float] = (1.50, 0.0)  # action 1, robot frame (beyond reach)
-    home_duration_s: float = 0.7
-    forward_duration_s: float = 0.7
+    home_duration_s: float = 0.6
+    forward_duration_s: float = 0.6
     # False: a primitive is re-planned whenever the action changes. True: a started primitive
     # runs to its end, and an action that differs from it takes effect only then (one reading
     # of the paper's "executed as open-loop trajectories"); the agent's own choice is still the

@@ -82,7 +82,7 @@ def _scripted(env, lanes):
 
     def one(task, mode, key):
         _, state = env.reset(key, task)
-        return rollout(env, state, lambda o, t: _policy(o, t, mode, 0.36), task)
+        return rollout(env, state, lambda o, t: _policy(o, t, mode, 0.30), task)
 
     return jax.device_get(jax.jit(jax.vmap(one))(tasks, modes, keys))
 
@@ -151,11 +151,12 @@ def test_joint_limits_hold_under_both_primitives(env_cfg, scripted):
     lim = np.asarray(env_cfg.arm.joint_range_rad)
     q, qd = _stroke_joints(scripted["strokes"])
     assert np.all(np.abs(q) < lim)
-    # the calibrated 0.7 s strokes exceed joint 2's reference velocity limit by about 21 %
-    # (docs/model.md, "Primitives"); joints 1 and 3 stay within 5 %; the overshoot stays bounded
+    # the default 0.6 s strokes exceed joint 1's reference velocity limit by about 12 % and joint
+    # 2's by about 35 % (docs/model.md, "Primitives"); joint 3 stays within 5 %; the overshoot
+    # stays bounded
     ratio = np.abs(qd).max(0) / np.asarray(env_cfg.arm.joint_velocity_limit_radps)
-    assert env_cfg.primitives.forward_duration_s == 0.7
-    assert ratio[0] < 1.05 and ratio[2] < 1.05 and 1.1 < ratio[1] < 1.3, ratio
+    assert env_cfg.primitives.forward_duration_s == 0.6
+    assert ratio[0] < 1.2 and 1.25 < ratio[1] < 1.45 and ratio[2] < 1.05, ratio
     for name in ("timed", "home", "random"):  # timed switching, always home, random switching every step
         run = scripted[name]
         assert np.all(np.abs(run["qpos_arm"]) < lim)
@@ -164,7 +165,7 @@ def test_joint_limits_hold_under_both_primitives(env_cfg, scripted):
 
 def test_committed_primitives_run_to_their_end(env_cfg, scripted):
     """`primitives.commit`: under full strokes (25 steps forward, 25 home) the forward stroke is
-    not cut at step 25 but runs its 0.7 s (35 control steps) to the forward target, then the
+    not cut at step 25 but runs its 0.6 s (30 control steps) to the forward target, then the
     home action takes effect; until step 25 the episode is the default's (to float32 rounding)."""
     from airhockey_jax.config import PrimitiveConfig
 
@@ -173,9 +174,9 @@ def test_committed_primitives_run_to_their_end(env_cfg, scripted):
     ee_x, ee_x0 = committed["obs"][0, :, 4], scripted["strokes"]["obs"][0, :, 4]
     np.testing.assert_allclose(committed["obs"][0, :25], scripted["strokes"]["obs"][0, :25], atol=1e-5)  # another program
     reach = env_cfg.arm.ik_max_radius_m  # the forward target, clipped to the workspace
-    assert ee_x0[:50].max() < reach - 0.015 and ee_x0[36] < reach - 0.08  # the default turns at step 25
-    assert ee_x[:50].max() > reach - 0.005 and ee_x[36] > reach - 0.01  # committed: the whole stroke
-    assert ee_x[68] < env_cfg.primitives.home_xy_m[0] + 0.02  # then the home stroke, to its end
+    assert ee_x0[:50].max() < reach - 0.004 and ee_x0[31] < reach - 0.04  # the default turns at step 25
+    assert ee_x[:50].max() > reach - 0.002 and ee_x[31] > reach - 0.005  # committed: the whole stroke
+    assert ee_x[60] < env_cfg.primitives.home_xy_m[0] + 0.01  # then the home stroke, to its end
 
 
 def test_085s_primitives_respect_joint_velocity_limits(env_cfg):
