@@ -50,6 +50,15 @@ def draw_table(ax, cfg: EnvConfig):
         ax.text(px, py + 0.03, lab, fontsize=7, ha="center")
 
 
+def lateral_start(speed_mps: float):
+    """(xy, vxy) of the declared lateral launch (conf/conditions.yaml) at `speed_mps`, robot frame."""
+    from airhockey_jax.catalogue import conditions
+
+    c = conditions()["lateral_constant"]
+    h = np.deg2rad(c["heading_deg"])
+    return (c["x_m"], c["y_m"]), (round(speed_mps * np.cos(h), 6), round(speed_mps * np.sin(h), 6))
+
+
 def reservoir_activity(path: str, lead_s: float, seed: int = 0):
     """Spike counts of a default 1020-neuron reservoir along scripted episodes, as a figure."""
     import matplotlib
@@ -75,7 +84,7 @@ def reservoir_activity(path: str, lead_s: float, seed: int = 0):
         body = lambda st, o: agent.observe(st, o, params, eparams)
         return jax.lax.scan(body, agent.reset(obs0, params, eparams), obs)[1], traj["valid"]
 
-    starts = [((1.0, 0.0), (0.0, 0.0)), ((1.0, 0.45), (0.0, -1.0)), ((1.0, 0.45), (0.0, -1.5))]
+    starts = [((1.0, 0.0), (0.0, 0.0)), lateral_start(1.0), lateral_start(1.5)]
     counts, valid = jax.jit(jax.vmap(episode_counts))(jnp.array([s[0] for s in starts]), jnp.array([s[1] for s in starts]))
     counts, valid = np.asarray(counts), np.asarray(valid)
     rates = counts / cfg.control_dt_s  # (episode, step, neuron) Hz
@@ -273,7 +282,7 @@ def top_view(path: str, lead_s: float):
     cfg = EnvConfig()
     env = AirHockeyEnv(cfg)
     starts = [("stationary", (1.0, 0.0), (0.0, 0.0))] + [
-        (f"lateral {v:.1f} m/s", (1.0, 0.45), (0.0, -v)) for v in (1.0, 1.2, 1.5)]
+        (f"lateral {v:.1f} m/s", *lateral_start(v)) for v in (1.0, 1.2, 1.5)]
     run = jax.jit(lambda s: rollout(env, s, scripted_policy(lead_s)))
     fig, ax = plt.subplots(figsize=(9, 4.8))
     draw_table(ax, cfg)

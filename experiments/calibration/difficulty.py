@@ -17,12 +17,12 @@ start decides whether that timing succeeds (Eq. 2). Per condition and geometry i
     python experiments/calibration/difficulty.py [GEOMETRY ...]
 
 Geometries: `reference` (the defaults), `frictionless` (`env.table.puck_damping_Nspm=0`),
-`reach_1.40` (`env.arm.ik_max_radius_m=1.40`), `start_y_0.30`, `start_y_0.35` and
-`start_y_0.40` (the moving pucks start at that y instead of 0.45 m: together with the
-reference, the starts of a window along the launch direction), `frictionless_reach_1.40`,
-`stroke_0.55`, `stroke_0.85` and `stroke_1.00` (both primitives last that many seconds
-instead of 0.7). The window condition is taken at its
-centre start. Physics: `planar` as XLA ops (the CPU's fastest form of the same step).
+`reach_1.40` (`env.arm.ik_max_radius_m=1.40`), `start_y_Y` for Y in 0.30, 0.35, 0.40, -0.35,
+-0.25 (the moving pucks start at that y instead of their condition's: beside the condition's
+own start, the ends of a window along the launch direction), `frictionless_reach_1.40`,
+`stroke_0.55`, `stroke_0.85` and `stroke_1.00` (both primitives last that many seconds instead
+of the default). The window condition is taken at its centre start. Physics: `planar` as XLA
+ops (the CPU's fastest form of the same step).
 """
 
 import dataclasses
