@@ -5,8 +5,8 @@ import jax
 import numpy as np
 import pytest
 
-from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, ConditionConfig, EnvConfig, ReadoutConfig,
-                                  ReservoirConfig, RunConfig, TableConfig)
+from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, ConditionConfig, EnvConfig, PrimitiveConfig,
+                                  ReadoutConfig, ReservoirConfig, RunConfig, TableConfig)
 from airhockey_jax.train import conditions_pytree, make_train
 from tiny import _cond
 
@@ -16,10 +16,12 @@ def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_ep
     the evaluation's success and episode length (16 episodes of the sampled policy) before and
     after training, and the online success at the start and the end of training."""
     run = RunConfig(
-        # the reference's puck damping (the default), named: on the frictionless table the
-        # untrained agent already succeeds on most stationary episodes
+        # the reference's puck damping (the default), named, and 0.7 s strokes: on the
+        # frictionless table or with the default 0.6 s strokes the untrained agent already
+        # succeeds on most stationary episodes
         n_seeds=n_seeds, n_episodes=n_episodes, conditions=(ConditionConfig(),),
-        env=EnvConfig(mjx_impl="planar", planar_kernel="xla", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM)),
+        env=EnvConfig(mjx_impl="planar", planar_kernel="xla", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM),
+                      primitives=PrimitiveConfig(home_duration_s=0.7, forward_duration_s=0.7)),
         agent=AgentConfig(reservoir=reservoir, readout=ReadoutConfig(learning_rate=learning_rate, init_std=0.0)),
     )
     fns = make_train(run.train_config())

@@ -85,8 +85,8 @@ def test_planar_step_is_mjx_step_in_float64(env_cfg, cone):
     np.testing.assert_allclose(qpos, ref.qpos, rtol=1e-12, atol=1e-12)
 
 
-# four launches: a lateral shot struck by a forward stroke at step 8, one the stroke misses, a
-# shot straight at the arm, one off the far side rim
+# four launches under a forward stroke from step 8: two lateral shots it strikes, a shot
+# straight at the arm, one off the far side rim that it misses
 LAUNCH_XY = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
 LAUNCH_V = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
 
@@ -101,7 +101,7 @@ def _launches(e, n_lanes=4, n_steps=50):
 def mjx_launches(mjx_env):
     """The launches in MJX's JAX pipeline: the reference the other backends meet."""
     a = _launches(mjx_env)
-    assert a["success"].any(-1).tolist() == [False, True, True, False]
+    assert a["success"].any(-1).tolist() == [True, True, True, False]
     return a
 
 
