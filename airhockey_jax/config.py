@@ -440,7 +440,11 @@ class TrainConfig:
 
     def validate(self) -> None:
         self.env.validate()
-        self.agent.validate()
+        try:
+            self.agent.validate()
+        except ConfigError as e:  # the parts name themselves (readout.x); the run's key is agent.readout.x
+            msg = str(e)
+            raise ConfigError(f"agent.{msg}" if msg.split(".")[0] in ("encoder", "reservoir", "readout") else msg) from None
         k = self.agent.readout.trials_per_update
         if self.n_episodes < k or self.n_episodes % k:
             raise ConfigError(f"n_episodes ({self.n_episodes}) must be a positive multiple of "
@@ -563,6 +567,8 @@ class RunConfig:
         self.train_config().validate()
         if self.n_devices < 0:
             raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
+        if not 0 <= self.seed < 2**32:  # JAX keys hold 32 bits of an integer seed: larger ones alias
+            raise ConfigError(f"seed must be in [0, 2**32), got {self.seed}")
         for name in ("n_seeds", "eval_episodes"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import typing
 from typing import Any, Dict, Tuple
 
@@ -110,8 +111,23 @@ def compose(overrides) -> Tuple[Dict[str, Any], str]:
             del cfg["hydra"]
         data = OmegaConf.to_container(cfg, resolve=True)
     except (HydraException, OmegaConfBaseException) as e:
-        raise ConfigError(" ".join(str(e).split())) from None
+        message = " ".join(str(e).split())
+        unknown = re.match(r"Could not override '([^']+)'", message)
+        if unknown:  # Hydra's advice (append the key with +) would only hide the typo
+            message = f"unknown config key {unknown.group(1)!r}" + _did_you_mean(unknown.group(1))
+        raise ConfigError(message) from None
     return data, out_dir
+
+
+def _did_you_mean(key: str) -> str:
+    """'; did you mean X?' for the run config's closest known key, or '' if none is close."""
+    import difflib
+
+    from airhockey_jax.rundir import flatten
+
+    known = [k.split("[")[0] for k in flatten(to_dict(RunConfig()))]
+    close = difflib.get_close_matches(key, sorted(set(known)), n=1, cutoff=0.8)
+    return f"; did you mean {close[0]!r}?" if close else " (conf/config.yaml and airhockey_jax/config.py list the keys)"
 
 
 def expand_variants(run: RunConfig) -> RunConfig:

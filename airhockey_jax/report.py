@@ -20,11 +20,11 @@ import argparse
 import dataclasses
 import json
 import os
+import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import yaml
 
 from airhockey_jax import catalogue, results, rundir
 from airhockey_jax.config import ConfigError, readout_of
@@ -47,10 +47,7 @@ def load_run(run_dir: str, compilation_cache: bool = False):
     from airhockey_jax.runner import Runner
     from airhockey_jax.sweep import use_compilation_cache
 
-    config = os.path.join(run_dir, "config.yaml")
-    if not os.path.exists(config):
-        raise ConfigError(f"{run_dir} has no config.yaml: not a sweep output directory")
-    run = build_run_config(yaml.safe_load(open(config)))
+    run = build_run_config(rundir.run_config(run_dir, warn=lambda line: print(line, file=sys.stderr)))
     steps = rundir.checkpoint_steps(run_dir)
     if not steps or steps[0] != run.n_episodes:
         done = f"{steps[0]} of {run.n_episodes} episodes" if steps else f"none of {run.n_episodes} episodes"

@@ -145,9 +145,14 @@ def atomic_write(path: str, text: str, compress: bool = False) -> None:
     """Write via a temporary file and an atomic rename: a reader never sees half a file.
     `compress`: gzip the text (the caller names the path `*.gz`)."""
     tmp = f"{path}.tmp{os.getpid()}"
-    with (gzip.open(tmp, "wt", compresslevel=9) if compress else open(tmp, "w")) as f:
-        f.write(text)
-    os.replace(tmp, path)
+    try:
+        with (gzip.open(tmp, "wt", compresslevel=9) if compress else open(tmp, "w")) as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:  # a full disk or an interrupt leaves no half-written temporary behind
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
 
 
 def plot_learning_curves(names, panels, success, path):

@@ -9,7 +9,14 @@ one line and leaves the directory as it was:
   rerun with another one is refused, naming the keys that differ. Only `n_episodes` may grow:
   the run is then extended from its last checkpoint (the training loop does not depend on it).
 * `COMPLETE` is written last, after every result file; a rerun of a complete run with the same
-  configuration reports it and exits without compiling.
+  configuration reports it and exits without compiling. A run is complete only while its
+  results (`COMPLETE_FILES`) are all there: with one missing, a rerun rebuilds them from the
+  last checkpoint.
+* A directory whose run never finished anything (a fingerprint, no checkpoint, no result: a
+  failure while starting or compiling) holds nothing to lose: any configuration may start there.
+
+Analysis commands read a run's configuration through `run_config`: the fingerprint's, never the
+editable `config.yaml`'s, for every key that determines results.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import fcntl
 import json
+import math
 import os
 import socket
 import sys
@@ -28,6 +36,8 @@ from airhockey_jax.config import ConfigError, field_default
 LOCK, FINGERPRINT, COMPLETE, CHECKPOINTS = ".lock", "fingerprint.json", "COMPLETE", "checkpoints"
 # files a run writes: a directory holding any of them without a fingerprint is another run's
 RESULT_FILES = ("episodes.csv", "summary.json", "config.yaml", "paper_comparison.md", CHECKPOINTS)
+# the results every complete run holds (COMPLETE is written after them)
+COMPLETE_FILES = ("episodes.csv", "summary.json", "config.yaml")
 # keys of the run config that do not change results (chunking, evaluation count, devices, cache)
 NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir", "logger")
 
@@ -37,16 +47,17 @@ def result_config(run_dict: dict) -> dict:
     return {k: v for k, v in run_dict.items() if k not in NOT_RESULTS}
 
 
-def _flat(d, prefix=""):
+def flatten(d, prefix=""):
+    """{'a.b': leaf, 'c[0].d': leaf, 'c.len': n} of a nested config dict."""
     if isinstance(d, dict):
         out = {}
         for k, v in d.items():
-            out.update(_flat(v, f"{prefix}.{k}" if prefix else k))
+            out.update(flatten(v, f"{prefix}.{k}" if prefix else k))
         return out
     if isinstance(d, list) and d and all(isinstance(v, dict) for v in d):
         out = {f"{prefix}.len": len(d)}
         for i, v in enumerate(d):
-            out.update(_flat(v, f"{prefix}[{i}]"))
+            out.update(flatten(v, f"{prefix}[{i}]"))
         return out
     return {prefix: d}
 
@@ -55,7 +66,7 @@ def differing_keys(old: dict, new: dict) -> list:
     """['key (old -> new)', ...] for every leaf that differs between two config dicts. A leaf
     that `old` lacks and `new` holds at the code's default (`config.field_default`) is the same:
     an option added after `old` was written defaults to the behaviour that wrote it."""
-    a, b = _flat(old), _flat(new)
+    a, b = flatten(old), flatten(new)
     same = lambda k: a.get(k, "<absent>") == b.get(k, "<absent>") or (k not in a and b[k] == field_default(k))
     return [f"{k} ({a.get(k, '<absent>')!r} -> {b.get(k, '<absent>')!r})" for k in sorted(set(a) | set(b))
             if not same(k)]
@@ -88,6 +99,7 @@ class Lock:
 
     def release(self) -> None:
         if self.fd is not None:
+            os.ftruncate(self.fd, 0)  # the holder's name goes with its hold
             fcntl.flock(self.fd, fcntl.LOCK_UN)
             os.close(self.fd)
             self.fd = None
@@ -116,7 +128,58 @@ def checkpoint_steps(out_dir: str) -> list:
     return sorted((int(f) for f in os.listdir(d) if f.isdigit() and os.path.isdir(os.path.join(d, f))), reverse=True)
 
 
-def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: int) -> Prior:
+def resume_advice(n_episodes: int, done: int, trials_per_update: int) -> str:
+    """The chunk sizes a run of n_episodes may resume with after `done`: they must divide both
+    n_episodes (`RunConfig.validate`) and the remaining episodes, and hold whole updates."""
+    g = math.gcd(n_episodes, n_episodes - done)
+    fits = [c for c in range(g, 0, -1) if g % c == 0 and c % trials_per_update == 0]
+    if not fits:
+        return (f"no chunk_episodes divides both n_episodes={n_episodes} and the remaining {n_episodes - done} in "
+                f"whole updates of {trials_per_update} trials; extend the run (a larger n_episodes) instead")
+    return (f"resume with a chunk_episodes that divides both n_episodes={n_episodes} and the remaining "
+            f"{n_episodes - done}: chunk_episodes={fits[0]}" + (f" (or {', '.join(map(str, fits[1:]))})" if fits[1:] else ""))
+
+
+def read_fingerprint(out_dir: str) -> dict:
+    """The run's fingerprint (`result_config` of its configuration); ConfigError if it is damaged."""
+    fp_path = os.path.join(out_dir, FINGERPRINT)
+    try:
+        old = json.loads(open(fp_path).read())
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"{fp_path} is unreadable ({e}); choose another output directory") from None
+    if not isinstance(old, dict) or not isinstance(old.get("n_episodes"), int) or isinstance(old["n_episodes"], bool):
+        raise ConfigError(f"{fp_path} is damaged (not a run's configuration with an integer n_episodes); "
+                          "choose another output directory")
+    return old
+
+
+def run_config(out_dir: str, warn=None) -> dict:
+    """The configuration of the run in out_dir, as `experiment.to_dict` writes it: the
+    fingerprint's keys (those that determine results), the other keys (name, chunking,
+    evaluation count, devices, cache, logger) from `config.yaml`. A result key edited in
+    `config.yaml` is ignored, and `warn` (if given) is told which."""
+    config = os.path.join(out_dir, "config.yaml")
+    if not os.path.exists(config):
+        raise ConfigError(f"{out_dir} has no config.yaml: not a sweep output directory")
+    import yaml
+
+    try:
+        written = yaml.safe_load(open(config))
+    except (OSError, yaml.YAMLError) as e:
+        raise ConfigError(f"{config} is unreadable ({e})") from None
+    if not isinstance(written, dict):
+        raise ConfigError(f"{config} is not a run's configuration")
+    if not os.path.exists(os.path.join(out_dir, FINGERPRINT)):
+        raise ConfigError(f"{out_dir} has no {FINGERPRINT}: the configuration that made its results is unknown")
+    fingerprint = read_fingerprint(out_dir)
+    edited = differing_keys(fingerprint, result_config(written))
+    if edited and warn is not None:
+        warn(f"warning: {config} differs from {FINGERPRINT} in {'; '.join(edited)}; using the run's own "
+             f"configuration ({FINGERPRINT})")
+    return {**{k: v for k, v in written.items() if k in NOT_RESULTS}, **fingerprint}
+
+
+def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: int, trials_per_update: int = 2) -> Prior:
     """Check that a run of `fingerprint` may write into out_dir; raises ConfigError otherwise."""
     fp_path = os.path.join(out_dir, FINGERPRINT)
     present = [f for f in RESULT_FILES if os.path.exists(os.path.join(out_dir, f))]
@@ -125,26 +188,25 @@ def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: in
             raise ConfigError(f"{out_dir} holds {', '.join(present)} but no {FINGERPRINT}, so the configuration "
                               "that made them is unknown; choose another output directory or delete them")
         return Prior()
-    try:
-        old = json.loads(open(fp_path).read())
-    except (OSError, ValueError) as e:
-        raise ConfigError(f"{fp_path} is unreadable ({e}); choose another output directory") from None
-    old_episodes, new_episodes = old.get("n_episodes"), fingerprint.get("n_episodes")
+    old = read_fingerprint(out_dir)
+    old_episodes, new_episodes = old["n_episodes"], fingerprint.get("n_episodes")
     diff = differing_keys({**old, "n_episodes": 0}, {**fingerprint, "n_episodes": 0})
+    steps = checkpoint_steps(out_dir)
+    if diff and not steps and not present:  # a start that failed before any result: nothing to keep
+        return Prior()
     if diff:
         raise ConfigError(f"{out_dir} holds a run of a different configuration, which differs in "
                           f"{'; '.join(diff)}; choose another output directory (hydra.run.dir=...)")
-    steps = checkpoint_steps(out_dir)
     done = steps[0] if steps else 0
     if new_episodes < old_episodes:
         raise ConfigError(f"{out_dir} holds a run of {old_episodes} episodes; n_episodes={new_episodes} would "
                           f"shorten it (a run can only be extended: n_episodes >= {old_episodes})")
     complete = (new_episodes == old_episodes and os.path.exists(os.path.join(out_dir, COMPLETE))
-                and os.path.exists(os.path.join(out_dir, "summary.json")))
+                and all(os.path.exists(os.path.join(out_dir, f)) for f in COMPLETE_FILES))
     if not complete and (n_episodes - done) % chunk_episodes:
         raise ConfigError(f"{out_dir} holds a checkpoint after {done} episodes: the remaining {n_episodes - done} "
-                          f"are not a whole number of chunks of chunk_episodes={chunk_episodes}; resume with a "
-                          f"chunk_episodes that divides {n_episodes - done}")
+                          f"are not a whole number of chunks of chunk_episodes={chunk_episodes}; "
+                          + resume_advice(n_episodes, done, trials_per_update))
     return Prior(episodes_done=done, run_episodes=old_episodes, complete=complete)
 
 

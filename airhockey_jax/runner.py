@@ -185,11 +185,18 @@ def device_memory_bytes() -> int | None:
     return None
 
 
+# the share of a device's memory the lower bound above may claim: XLA's temporaries, the compiler
+# and the rest of the process need the remainder
+MEMORY_SHARE = 0.5
+
+
 def check_memory(run: RunConfig) -> None:
-    """Refuse, before compiling, a run whose lanes cannot fit the device's memory."""
+    """Refuse, before compiling, a run whose lanes cannot fit the device's memory: their lower
+    bound (`estimated_bytes_per_device`) may take at most MEMORY_SHARE of it."""
     need, have = estimated_bytes_per_device(run), device_memory_bytes()
-    if have is not None and need > have:
+    if have is not None and need > MEMORY_SHARE * have:
         lanes = len(run.conditions) * run.n_seeds
         raise ConfigError(f"{lanes} lanes of {run.agent.reservoir.n_neurons} neurons need at least "
-                          f"{need / 2**30:.1f} GiB per device, more than its {have / 2**30:.1f} GiB; "
-                          "run fewer seeds or conditions, or spread them over more devices")
+                          f"{need / 2**30:.1f} GiB per device, more than {MEMORY_SHARE:.0%} of its "
+                          f"{have / 2**30:.1f} GiB (the rest is for XLA's temporaries, the compiler and the "
+                          "process); run fewer seeds or conditions, or spread them over more devices")

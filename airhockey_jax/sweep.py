@@ -17,6 +17,7 @@ import io
 import json
 import logging
 import os
+import signal
 import sys
 import time
 
@@ -54,9 +55,18 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
         os.makedirs(out_dir, exist_ok=True)
         lock = rundir.Lock(out_dir).acquire() if lead else None
     except OSError as e:
+        if os.path.isdir(out_dir):  # a read-only copy of a complete run is still complete
+            with contextlib.suppress(ConfigError):
+                if rundir.inspect(out_dir, fingerprint, run.n_episodes, run.chunk_episodes,
+                                  run.agent.readout.trials_per_update).complete:
+                    log(f"{out_dir} already holds this run, complete (read-only); nothing to do (its results: "
+                        "summary.json)")
+                    with open(os.path.join(out_dir, "summary.json")) as f:
+                        return json.load(f)
         raise ConfigError(f"cannot write the output directory {out_dir}: {e.strerror or e}") from None
     try:
-        prior = rundir.inspect(out_dir, fingerprint, run.n_episodes, run.chunk_episodes)
+        prior = rundir.inspect(out_dir, fingerprint, run.n_episodes, run.chunk_episodes,
+                               run.agent.readout.trials_per_update)
         if prior.complete:
             log(f"{out_dir} already holds this run, complete; nothing to do (its results: summary.json)")
             with open(os.path.join(out_dir, "summary.json")) as f:
@@ -73,11 +83,26 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
             live = make_logger(run, out_dir) if lead else NullLogger(run, out_dir)  # before anything compiles
             try:
                 return _execute(run, out_dir, say, runner or Runner(run), prior, lead, live)
+            except (ConfigError, PhysicsError, LearningError, OSError) as e:  # the run's log keeps why it stopped
+                _note(logfile, f"error: {e}")
+                raise
+            except KeyboardInterrupt:
+                _note(logfile, "interrupted")
+                raise
             finally:
                 live.close()
     finally:
         if lock is not None:
             lock.release()
+
+
+def _note(logfile, line: str) -> None:
+    """Append a line to the run's log, unless the disk refuses it too."""
+    try:
+        logfile.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} {line}\n")
+        logfile.flush()
+    except OSError:
+        pass
 
 
 def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Prior, lead: bool, live) -> dict:
@@ -106,8 +131,8 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
     if prior.episodes_done:
         done, state, metrics, wall_before = restore_latest(manager, out_dir, state, run, log)
         if (run.n_episodes - done) % run.chunk_episodes:
-            raise ConfigError(f"{out_dir}: the readable checkpoint is after {done} episodes; resume with a "
-                              f"chunk_episodes that divides the remaining {run.n_episodes - done}")
+            raise ConfigError(f"{out_dir}: the readable checkpoint is after {done} episodes; "
+                              + rundir.resume_advice(run.n_episodes, done, run.agent.readout.trials_per_update))
         extended = f"; extending the run of {prior.run_episodes} to {run.n_episodes} episodes" \
             if prior.run_episodes < run.n_episodes else ""
         log(f"resumed from the checkpoint after {done} episodes{extended}")
@@ -203,6 +228,14 @@ def quiet_libraries() -> None:
     os.environ.setdefault("GRPC_VERBOSITY", "ERROR")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C is: the run keeps what finished and says how to resume."""
+
+
+def _terminate(signum, frame):
+    raise Terminated
+
+
 def main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if any(a in ("-h", "--help") for a in argv):
@@ -228,17 +261,26 @@ def main(argv=None) -> None:
     print(f"airhockey_jax: {run.name}: {len(run.conditions)} condition(s) x {run.n_seeds} seed(s) x "
           f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, {run.env.mjx_impl} physics, on "
           f"{jax.device_count()} {jax.devices()[0].platform} device(s); writing to {out_dir}", flush=True)
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         execute(run, out_dir, log=lambda s: print(s, flush=True))
     except (ConfigError, PhysicsError, LearningError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    except KeyboardInterrupt:
+    except OSError as e:  # a full disk, a read-only or vanished directory, while writing
+        steps = rundir.checkpoint_steps(out_dir)
+        kept = f"its last checkpoint is after {steps[0]} episodes" if steps else "no checkpoint was written yet"
+        print(f"error: cannot write {e.filename or out_dir}: {e.strerror or e}; {out_dir} keeps what finished "
+              f"({kept}); free the space or fix the directory and rerun the same command", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt as e:
         steps = rundir.checkpoint_steps(out_dir)
         kept = f"its last checkpoint is after {steps[0]} episodes" if steps else "no checkpoint was written yet"
         print(f"\ninterrupted: {out_dir} keeps what finished ({kept}); rerun the same command to resume",
               file=sys.stderr)
-        sys.exit(130)
+        sys.exit(143 if isinstance(e, Terminated) else 130)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     [
         ({"n_seeds": -1}, "n_seeds"),
         ({"n_episodes": 5}, "multiple"),
+        ({"seed": 2**32 + 5}, r"seed must be in \[0, 2\*\*32\)"),  # a JAX key would alias it to seed 5
+        ({"agent": {"readout": {"learning_rate": -1.0}}}, "^agent.readout.learning_rate must be positive"),
         ({"agent": {"reservoir": {"n_neuron": 10}}}, r"unknown config key\(s\) \['agent\.reservoir\.n_neuron'\]"),
         ({"agent": {"readout": {"learning_rate": float("inf")}}}, "agent.readout.learning_rate must be a finite"),
         ({"conditions": [{"name": "c", "heading_deg": float("nan")}]}, r"conditions\[0\]\.heading_deg must be a finite"),
@@ -138,6 +140,14 @@ def test_report_finds_an_experiments_conditions_declared_by_name():
     for name in ("encoding_range", "paper"):  # conditions named from conf/conditions.yaml
         assert experiment_conditions(name) == [c.name for c in build_run_config(compose([f"+experiment={name}"])[0]).conditions]
     assert experiment_conditions("encoding_range")[0] == "speed_0.7-0.9"
+
+
+def test_a_typo_in_a_key_names_the_key_it_resembles():
+    with pytest.raises(ConfigError, match=r"unknown config key 'n_episode'; did you mean 'n_episodes'\?"):
+        compose(["+experiment=smoke", "n_episode=12"])
+    with pytest.raises(ConfigError, match=r"unknown config key 'agent.readout.learnin_rate'; did you mean "
+                                          r"'agent.readout.learning_rate'\?"):
+        compose(["agent.readout.learnin_rate=1"])
 
 
 def test_cli_rejects_unknown_experiment_and_bad_values():

@@ -40,3 +40,15 @@ def test_policy_statistics_hand_computed():
     # 5 valid steps at p = 0.5 (1 bit each) and 2 at p = 1 (0 bits) of 7
     assert abs(st["policy_entropy_bits"] - 5 / 7) < 1e-9
     assert st["action_switches_per_episode"] == 1.5
+
+
+def test_a_failed_atomic_write_leaves_the_old_file_and_no_temporary(tmp_path):
+    """A write that fails half-way (a full disk; here a value that cannot be written) keeps the
+    previous file whole and removes its temporary."""
+    import pytest
+
+    path = tmp_path / "summary.json"
+    results.atomic_write(str(path), "old")
+    with pytest.raises(TypeError):
+        results.atomic_write(str(path), 123)
+    assert path.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["summary.json"]

@@ -57,7 +57,8 @@ def test_resume_with_another_chunk_size_is_exact_or_refused(tmp_path):
         execute(run2, str(out), log=_interrupt_after(4))
     assert rundir.checkpoint_steps(str(out)) == [4, 2] and not (out / rundir.COMPLETE).exists()
     before = _snapshot(out)
-    with _Compiles() as c, pytest.raises(ConfigError, match="after 4 episodes.*divides 8"):
+    # the advice names chunk sizes that divide both the run (12) and the remaining 8 episodes
+    with _Compiles() as c, pytest.raises(ConfigError, match=r"after 4 episodes.*chunk_episodes=4 \(or 2\)"):
         execute(dataclasses.replace(run2, chunk_episodes=6), str(out), log=lambda s: None)
     assert c.n == 0 and _snapshot(out) == before
     logs, t0 = [], time.time()
@@ -101,6 +102,7 @@ def test_a_held_directory_is_refused_naming_its_holder(tmp_path):
             execute(tiny_run(), str(tmp_path), log=lambda s: None)
         assert _snapshot(tmp_path) == before
     rundir.Lock(str(tmp_path)).acquire().release()  # released with its holder
+    assert (tmp_path / rundir.LOCK).read_text() == ""  # and the holder's name with it
 
 
 def test_another_configuration_is_refused_before_compiling_even_without_checkpoints(tmp_path):
@@ -151,9 +153,17 @@ def test_non_finite_learned_state_stops_the_run(tmp_path):
 
 
 def test_a_run_too_large_for_memory_is_refused_before_compiling(tmp_path):
+    from airhockey_jax.runner import MEMORY_SHARE, device_memory_bytes, estimated_bytes_per_device
+
     with _Compiles() as c, pytest.raises(ConfigError, match="GiB per device"):
         execute(tiny_run(n_seeds=10**9), str(tmp_path), log=lambda s: None)
-    assert c.n == 0
+    # a run whose lower bound fits the memory but not its share (the compiler needs the rest)
+    per_lane_pair = estimated_bytes_per_device(tiny_run(n_seeds=1))  # two conditions, one seed each
+    seeds = int(0.75 * device_memory_bytes() / per_lane_pair)
+    assert MEMORY_SHARE * device_memory_bytes() < estimated_bytes_per_device(tiny_run(n_seeds=seeds)) < device_memory_bytes()
+    with pytest.raises(ConfigError, match=r"more than 50% of its"):
+        execute(tiny_run(n_seeds=seeds), str(tmp_path), log=lambda s: None)
+    assert c.n == 0 and not any(tmp_path.iterdir())
 
 
 def test_interrupt_prints_one_line_with_the_way_to_resume(tmp_path, monkeypatch, capsys):
@@ -166,6 +176,58 @@ def test_interrupt_prints_one_line_with_the_way_to_resume(tmp_path, monkeypatch,
     err = capsys.readouterr().err.strip().splitlines()
     assert exit_.value.code == 130 and len(err) == 1
     assert "no checkpoint was written yet" in err[0] and "rerun the same command to resume" in err[0]
+
+
+def test_sigterm_is_an_interrupt_with_the_way_to_resume(tmp_path, monkeypatch, capsys):
+    import signal
+
+    def terminated(run, out_dir, log):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises before this ends
+
+    monkeypatch.setattr(sweep, "execute", terminated)
+    with pytest.raises(SystemExit) as exit_:
+        sweep.main(["+experiment=smoke", f"hydra.run.dir={tmp_path}", "compilation_cache_dir=null"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_.value.code == 143 and len(err) == 1 and err[0].startswith("interrupted: ")
+    assert signal.getsignal(signal.SIGTERM) is not sweep._terminate  # the handler is the run's alone
+
+
+def test_missing_results_are_rebuilt_and_analysis_trusts_the_fingerprint(tmp_path, capsys):
+    """A complete run is complete only with all its results: with episodes.csv deleted a rerun
+    rebuilds it from the last checkpoint, byte for byte, without training. The analysis commands
+    rebuild a run from its fingerprint: a hand edit of config.yaml's seed is named and ignored."""
+    from airhockey_jax.report import load_run
+
+    run = tiny_run()
+    execute(run, str(tmp_path), log=lambda s: None)
+    table = (tmp_path / "episodes.csv").read_bytes()
+    (tmp_path / "episodes.csv").unlink()
+    logs = []
+    execute(run, str(tmp_path), log=logs.append)
+    assert "resumed from the checkpoint after 4 episodes" in logs and not any("nothing to do" in x for x in logs)
+    assert not any(x.startswith("[") for x in logs)  # no chunk trained again
+    assert (tmp_path / "episodes.csv").read_bytes() == table and (tmp_path / rundir.COMPLETE).exists()
+    config = tmp_path / "config.yaml"
+    config.write_text(config.read_text().replace("\nseed: 0\n", "\nseed: 7\n"))
+    loaded, _, _, _, _ = load_run(str(tmp_path))
+    assert loaded.seed == 0 and loaded.agent == run.agent and loaded.conditions == run.conditions
+    assert "differs from fingerprint.json in seed (0 -> 7)" in capsys.readouterr().err
+
+
+def test_a_start_that_failed_before_any_result_does_not_block_the_directory(tmp_path):
+    """A fingerprint with no checkpoint and no result (a start that failed while compiling) leaves
+    nothing to keep: another configuration may start there. A damaged fingerprint is named."""
+    from airhockey_jax.experiment import to_dict
+
+    run = tiny_run()
+    fp = lambda r: rundir.result_config(to_dict(r))
+    rundir.begin(str(tmp_path), fp(dataclasses.replace(run, seed=5)))
+    assert rundir.inspect(str(tmp_path), fp(run), run.n_episodes, run.chunk_episodes) == rundir.Prior()
+    for damaged in ("null", json.dumps({**fp(run), "n_episodes": "4"})):
+        (tmp_path / rundir.FINGERPRINT).write_text(damaged)
+        with pytest.raises(ConfigError, match="fingerprint.json is damaged"):
+            rundir.inspect(str(tmp_path), fp(run), run.n_episodes, run.chunk_episodes)
 
 
 def test_report_of_an_unfinished_run_says_so(tmp_path):
@@ -191,6 +253,7 @@ def test_an_option_added_since_a_run_defaults_to_that_run(tmp_path):
     for c in old["conditions"]:
         del c["mismatch_cv"]
     rundir.begin(str(tmp_path), old)
+    (tmp_path / "episodes.csv").write_text("")  # a run with a result: another configuration may not mix in
     fresh = lambda r: rundir.result_config(to_dict(r))
     assert rundir.inspect(str(tmp_path), fresh(run), run.n_episodes, run.chunk_episodes).episodes_done == 0
     committed = dataclasses.replace(run, env=dataclasses.replace(run.env, primitives=PrimitiveConfig(commit=True)))
