@@ -89,10 +89,11 @@ def export_agent(run_dir: str, out: str | None = None, condition: str | None = N
     """Write one agent of the finished run in run_dir (default file: RUN_DIR/agents/<condition>_seed<i>.npz);
     returns the path. The file is written atomically."""
     from airhockey_jax.experiment import to_dict
-    from airhockey_jax.report import load_run
+    from airhockey_jax.report import load_run, read_run
 
-    run, runner, _, state, _ = load_run(run_dir, compilation_cache)
-    lane, name, seed = lane_of(run, condition, seed)
+    run = read_run(run_dir)
+    lane, name, seed = lane_of(run, condition, seed)  # before anything loads or compiles
+    run, runner, _, state, _ = load_run(run_dir, compilation_cache, run)
     pick = lambda tree: jax.tree.map(lambda x: x[lane], tree)
     summ, _ = runner.evaluate(state)
     arrays = {"format": np.array(FORMAT), "config_json": np.array(json.dumps(to_dict(run))),

@@ -38,16 +38,23 @@ def experiment_conditions(name: str) -> list:
     return [c["name"] for c in catalogue.expand(list(data["conditions"]))]
 
 
-def load_run(run_dir: str, compilation_cache: bool = False):
+def read_run(run_dir: str):
+    """The RunConfig of the run in run_dir, from its fingerprint (`rundir.run_config`), without
+    compiling anything: for checking an analysis command's arguments before the run loads."""
+    return build_run_config(rundir.run_config(run_dir, warn=lambda line: print(line, file=sys.stderr)))
+
+
+def load_run(run_dir: str, compilation_cache: bool = False, run=None):
     """(RunConfig, Runner, initial and final TrainState of every lane, metrics (C, S, E)) of a
-    finished run; `compilation_cache`: use the run's persistent compilation cache (CLI only)."""
+    finished run; `compilation_cache`: use the run's persistent compilation cache (CLI only);
+    `run`: its `read_run`, where the caller has it."""
     import orbax.checkpoint as ocp
 
     from airhockey_jax.checkpoint import restore_checkpoint
     from airhockey_jax.runner import Runner
     from airhockey_jax.sweep import use_compilation_cache
 
-    run = build_run_config(rundir.run_config(run_dir, warn=lambda line: print(line, file=sys.stderr)))
+    run = read_run(run_dir) if run is None else run
     steps = rundir.checkpoint_steps(run_dir)
     if not steps or steps[0] != run.n_episodes:
         done = f"{steps[0]} of {run.n_episodes} episodes" if steps else f"none of {run.n_episodes} episodes"

@@ -122,10 +122,11 @@ def lane_trajectory(run_dir: str, condition=None, seed=None, untrained: bool = F
     run: the run's own evaluation episodes (its keys), with the trained or the initial weights;
     trajectory fields are (episodes, control steps, ...) host arrays."""
     from airhockey_jax.export import lane_of
-    from airhockey_jax.report import load_run
+    from airhockey_jax.report import load_run, read_run
 
-    run, runner, fresh, state, _ = load_run(run_dir, compilation_cache)
-    lane, name, seed = lane_of(run, condition, seed)
+    run = read_run(run_dir)
+    lane, name, seed = lane_of(run, condition, seed)  # before anything loads or compiles
+    run, runner, fresh, state, _ = load_run(run_dir, compilation_cache, run)
     st = fresh if untrained else state
     one = lambda tree: jax.tree.map(lambda x: x[lane:lane + 1], tree)
     summ, traj = runner.evaluate_agents(one(st.weights), one(st.reservoir), one(runner.conditions), runner.eval_key)
@@ -210,9 +211,12 @@ def write_video(run_dir: str, out: str | None = None, condition=None, seed=None,
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
     if fps <= 0:
         raise ConfigError(f"fps must be positive, got {fps}")
+    from airhockey_jax.report import read_run
+
+    eval_episodes = read_run(run_dir).eval_episodes  # before anything loads or compiles
+    if episodes > eval_episodes:
+        raise ConfigError(f"the run has {eval_episodes} evaluation episode(s) per lane; asked for {episodes}")
     run, name, seed, summ, traj = lane_trajectory(run_dir, condition, seed, untrained, compilation_cache)
-    if episodes > run.eval_episodes:
-        raise ConfigError(f"the run has {run.eval_episodes} evaluation episode(s) per lane; asked for {episodes}")
     title = f"{name}, seed {seed}, {'untrained' if untrained else 'trained'}"
     frames = render_episodes(run, traj, range(episodes), title, raster_neurons)
     base = out or os.path.join(run_dir, "videos", f"{name}_seed{seed}{'_untrained' if untrained else ''}")

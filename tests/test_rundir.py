@@ -213,6 +213,16 @@ def test_missing_results_are_rebuilt_and_analysis_trusts_the_fingerprint(tmp_pat
     loaded, _, _, _, _ = load_run(str(tmp_path))
     assert loaded.seed == 0 and loaded.agent == run.agent and loaded.conditions == run.conditions
     assert "differs from fingerprint.json in seed (0 -> 7)" in capsys.readouterr().err
+    # an agent or episode the run does not have is refused before anything loads or compiles
+    from airhockey_jax.export import export_agent
+    from airhockey_jax.viz import write_video
+
+    with _Compiles() as c:
+        with pytest.raises(ConfigError, match=r"seed must be in 0\.\.1"):
+            export_agent(str(tmp_path), seed=9)
+        with pytest.raises(ConfigError, match="1 evaluation episode"):
+            write_video(str(tmp_path), None, None, None, 99)
+    assert c.n == 0
 
 
 def test_a_start_that_failed_before_any_result_does_not_block_the_directory(tmp_path):
