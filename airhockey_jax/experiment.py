@@ -105,7 +105,8 @@ def compose(overrides) -> Tuple[Dict[str, Any], str]:
     store_defaults()
     try:
         with initialize_config_dir(config_dir=conf_dir(), version_base=None):
-            cfg = hydra_compose(config_name="config", overrides=list(overrides), return_hydra_config=True)
+            cfg = hydra_compose(config_name="config", overrides=[_quoted_path(o) for o in overrides],
+                                return_hydra_config=True)
         out_dir = str(cfg.hydra.run.dir)
         with open_dict(cfg):
             del cfg["hydra"]
@@ -117,6 +118,16 @@ def compose(overrides) -> Tuple[Dict[str, Any], str]:
             message = f"unknown config key {unknown.group(1)!r}" + _did_you_mean(unknown.group(1))
         raise ConfigError(message) from None
     return data, out_dir
+
+
+def _quoted_path(override: str) -> str:
+    """`hydra.run.dir=PATH` with PATH quoted where Hydra's override grammar would not read it as
+    one value (spaces, letters outside ASCII, brackets): any directory name works as given."""
+    key, sep, value = override.partition("=")
+    if key.lstrip("+") != "hydra.run.dir" or not sep or re.fullmatch(r"[\w./~-]*", value, re.ASCII) \
+            or value[:1] in "'\"":
+        return override
+    return f"{key}='" + value.replace("\\", "\\\\").replace("'", "\\'") + "'"
 
 
 def _did_you_mean(key: str) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import errno
 import io
 import json
 import logging
@@ -63,6 +64,9 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
                         "summary.json)")
                     with open(os.path.join(out_dir, "summary.json")) as f:
                         return json.load(f)
+        if os.path.islink(out_dir) and not os.path.exists(out_dir):
+            raise ConfigError(f"the output directory {out_dir} is a symbolic link to {os.readlink(out_dir)}, which "
+                              "does not exist; create its target or choose another directory") from None
         raise ConfigError(f"cannot write the output directory {out_dir}: {e.strerror or e}") from None
     try:
         prior = rundir.inspect(out_dir, fingerprint, run.n_episodes, run.chunk_episodes,
@@ -194,9 +198,15 @@ def _chunk(run, runner, manager, state, metrics, done, i, chunks_left, t0, t_run
         metrics[k][:, :, sl] = per_episode[k]
     done += run.chunk_episodes
     wall_s = wall_before + time.time() - t0
-    manager.save(done, args=ocp.args.StandardSave(
-        {"state": to_saveable(state, run), "metrics": {k: v[:, :, :done] for k, v in metrics.items()},
-         "wall_s": np.float64(wall_s)}))
+    try:
+        manager.save(done, args=ocp.args.StandardSave(
+            {"state": to_saveable(state, run), "metrics": {k: v[:, :, :done] for k, v in metrics.items()},
+             "wall_s": np.float64(wall_s)}))
+    except Exception as e:  # orbax reports a full disk as tensorstore's RESOURCE_EXHAUSTED, not as an OSError
+        if "RESOURCE_EXHAUSTED" in str(e) or "No space left" in str(e):
+            raise OSError(errno.ENOSPC, "No space left on device (saving the checkpoint after "
+                          f"{done} episodes)", manager.directory) from None
+        raise
     rate = (time.time() - t_run) / (i + 1)
     log(f"[{done:>6}/{run.n_episodes} episodes] success {metrics['success'][:, :, sl].mean():.2f} "
         f"(last chunk, all lanes) | elapsed {_fmt(wall_s)} | remaining ~{_fmt(rate * (chunks_left - i - 1))}")

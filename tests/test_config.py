@@ -150,6 +150,11 @@ def test_a_typo_in_a_key_names_the_key_it_resembles():
         compose(["agent.readout.learnin_rate=1"])
 
 
+@pytest.mark.parametrize("path", ["/tmp/a run", "/tmp/résultats", "/tmp/it's [1]"])
+def test_any_directory_name_is_an_output_directory(path):
+    assert compose(["+experiment=smoke", f"hydra.run.dir={path}"])[1] == path
+
+
 def test_cli_rejects_unknown_experiment_and_bad_values():
     cmd = [sys.executable, "-m", "airhockey_jax.sweep"]
     bad = subprocess.run(cmd + ["+experiment=nope"], capture_output=True, text=True, cwd=ROOT)

@@ -225,6 +225,35 @@ def test_missing_results_are_rebuilt_and_analysis_trusts_the_fingerprint(tmp_pat
     assert c.n == 0
 
 
+def test_a_full_disk_while_saving_stops_in_one_line_and_leaves_no_temporary(tmp_path, monkeypatch, capsys):
+    """orbax reports a full disk as RESOURCE_EXHAUSTED: the run stops with an OSError (ENOSPC),
+    its log says why, no temporary file is left; the command prints one line and exits 2."""
+    import errno
+
+    import orbax.checkpoint as ocp
+
+    def full(self, *a, **kw):
+        raise ValueError("RESOURCE_EXHAUSTED: Error writing file: No space left on device")
+
+    monkeypatch.setattr(ocp.CheckpointManager, "save", full)
+    with pytest.raises(OSError) as e:
+        execute(tiny_run(), str(tmp_path), log=lambda s: None)
+    assert e.value.errno == errno.ENOSPC and "after 2 episodes" in str(e.value)
+    assert "error: [Errno 28] No space left on device" in (tmp_path / "sweep.log").read_text()
+    assert not [p for p in tmp_path.rglob("*.tmp*")] and not (tmp_path / "summary.json").exists()
+    monkeypatch.setattr(sweep, "execute", lambda run, out_dir, log: (_ for _ in ()).throw(e.value))
+    with pytest.raises(SystemExit) as exit_:
+        sweep.main(["+experiment=smoke", f"hydra.run.dir={tmp_path}", "compilation_cache_dir=null"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_.value.code == 2 and len(err) == 1 and err[0].startswith("error: cannot write ")
+
+
+def test_a_dangling_link_as_the_output_directory_is_named(tmp_path):
+    (tmp_path / "out").symlink_to(tmp_path / "gone")
+    with pytest.raises(ConfigError, match=r"symbolic link to .*gone, which does not exist"):
+        execute(tiny_run(), str(tmp_path / "out"), log=lambda s: None)
+
+
 def test_a_start_that_failed_before_any_result_does_not_block_the_directory(tmp_path):
     """A fingerprint with no checkpoint and no result (a start that failed while compiling) leaves
     nothing to keep: another configuration may start there. A damaged fingerprint is named."""
