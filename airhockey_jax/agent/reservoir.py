@@ -81,24 +81,43 @@ def init_state(cfg: ReservoirConfig) -> NeuronState:
     return NeuronState(i_mem_pA=z + cfg.reset_pA, i_syn_pA=z, i_ahp_pA=z, refractory_left_ms=z)
 
 
-def neuron_step(state: NeuronState, input_pA, params: ReservoirParams, cfg: ReservoirConfig, noise_pA=0.0):
+@chex.dataclass
+class StepFactors:
+    """The per-neuron factors of one dt step, constant over a window: exp(-dt / tau_syn),
+    exp(-dt / tau_ahp) and dt / tau_mem (each (N,))."""
+
+    syn_decay: jnp.ndarray
+    ahp_decay: jnp.ndarray
+    mem_rate: jnp.ndarray
+
+
+def step_factors(params: ReservoirParams, cfg: ReservoirConfig) -> StepFactors:
+    dt = cfg.dt_ms
+    return StepFactors(syn_decay=jnp.exp(-dt / params.tau_syn_ms), ahp_decay=jnp.exp(-dt / params.tau_ahp_ms),
+                       mem_rate=dt / params.tau_mem_ms)
+
+
+def neuron_step(state: NeuronState, input_pA, params: ReservoirParams, cfg: ReservoirConfig, noise_pA=0.0,
+                factors: StepFactors | None = None):
     """One dt step of the equations in the module docstring. Returns (state, spikes (N,)).
 
-    `input_pA` (N,) is the DPI jump of this step, tau_syn sum_j w_ij S_j = `params.w_in_pA @ S`.
+    `input_pA` (N,) is the DPI jump of this step, tau_syn sum_j w_ij S_j = `params.w_in_pA @ S`;
+    `factors`: `step_factors(params, cfg)`, computed once per window by the caller of many steps.
     """
     dt = cfg.dt_ms
-    i_syn = state.i_syn_pA * jnp.exp(-dt / params.tau_syn_ms) + input_pA
+    f = step_factors(params, cfg) if factors is None else factors
+    i_syn = state.i_syn_pA * f.syn_decay + input_pA
     drive = params.gain_ratio * jax.nn.relu(i_syn + cfg.dc_pA - state.i_ahp_pA)
     i_mem = state.i_mem_pA
     feedback = cfg.feedback_gain * i_mem * jax.nn.sigmoid((i_mem - cfg.feedback_threshold_pA) / cfg.feedback_norm_pA)
-    i_mem = i_mem + dt / params.tau_mem_ms * (-i_mem + drive + feedback) + noise_pA
+    i_mem = i_mem + f.mem_rate * (-i_mem + drive + feedback) + noise_pA
     i_mem = jnp.maximum(i_mem, 0.0)  # a current-mode membrane cannot go negative
     active = state.refractory_left_ms <= 0.0
     i_mem = jnp.where(active, i_mem, cfg.reset_pA)
     spikes = active & (i_mem >= params.threshold_pA)
     i_mem = jnp.where(spikes, cfg.reset_pA, i_mem)
     refractory = jnp.where(spikes, params.refractory_ms, state.refractory_left_ms - dt)
-    i_ahp = state.i_ahp_pA * jnp.exp(-dt / params.tau_ahp_ms) + cfg.ahp_jump_pA * spikes
+    i_ahp = state.i_ahp_pA * f.ahp_decay + cfg.ahp_jump_pA * spikes
     new = NeuronState(i_mem_pA=i_mem, i_syn_pA=i_syn, i_ahp_pA=i_ahp, refractory_left_ms=refractory)
     return new, spikes.astype(jnp.float32)
 
@@ -117,9 +136,11 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
     else:
         noise = jnp.zeros((n_steps, 1))
 
+    factors = step_factors(params, cfg)
+
     def body(s, xs):
         i_in, nz = xs
-        s, spk = neuron_step(s, i_in, params, cfg, nz)
+        s, spk = neuron_step(s, i_in, params, cfg, nz, factors)
         return s, spk
 
     state, spikes = jax.lax.scan(body, state, (input_pA, noise), unroll=cfg.scan_unroll)
