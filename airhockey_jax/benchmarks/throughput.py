@@ -70,7 +70,9 @@ def bench_mujoco_rollout(lanes: int, n_steps: int, cfg: EnvConfig):
 
 
 def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
-    """Trainer throughput: lanes = seeds x trials_per_update of one condition."""
+    """Trainer throughput: lanes = seeds x trials_per_update of one condition, compiled with the
+    sweep's XLA options for the platform (`runner.compiler_options`), so it times what a run runs."""
+    from airhockey_jax.runner import compiler_options
     from airhockey_jax.train import conditions_pytree
     from airhockey_jax.train import make_train
 
@@ -79,7 +81,8 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
     keys = jax.random.split(jax.random.key(0), run.n_seeds)
     state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
-    f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, n_updates)), donate_argnums=0)
+    options = dict(compiler_options(run, jax.default_backend())) or None
+    f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, n_updates)), donate_argnums=0, compiler_options=options)
     t0 = time.perf_counter()
     lowered = f.lower(state)  # tracing and lowering (JAX 0.11.2 compiles Pallas Triton kernels in compile())
     lower_s = time.perf_counter() - t0
