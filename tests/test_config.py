@@ -104,7 +104,8 @@ def test_xla_cpu_options_reach_cpu_programs_only():
 
 
 @pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",
-                                  "paper_readouts", "tuning_readouts", "cone_check", "sensor_study"])
+                                  "paper_closest", "paper_start_0.45", "paper_readouts", "tuning_readouts",
+                                  "cone_check", "sensor_study"])
 def test_experiments_compose_and_validate(name):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -121,9 +122,11 @@ def test_experiments_compose_and_validate(name):
     elif name != "smoke":
         assert run.n_seeds == 10 and run.n_episodes == 2000 and run.agent.reservoir.n_neurons == 1020
         assert len(run.conditions) == {"paper_readouts": 24, "sensor_study": 7}.get(name, 8 if name.startswith("paper") else 4)
-        damped = name == "paper_damped"  # the one experiment that departs from Eq. 1 for every lane
+        damped = name in ("paper_damped", "paper_closest")  # the experiments that depart from Eq. 1 for every lane
         assert run.agent.readout.mean_direction_damping == (0.98 if damped else 0.0)
         assert run.agent.readout.learning_rate == (5e-6 if damped else RunConfig().agent.readout.learning_rate)
+    if name == "paper_closest":  # the closest departure: damped, warmed up, 0.45 s strokes
+        assert run.agent.readout.warmup_updates == 10 and run.env.primitives.forward_duration_s == 0.45
     if name == "sensor_study":  # the observation model's values reach the conditions
         assert [c.sensor_delay_steps for c in run.conditions] == [0, 1, 2, 3, 0, 0, 0]
         assert run.train_config().sensor.max_delay_steps == 3 and run.train_config().sensor.noisy

@@ -5,7 +5,8 @@
 # direction gets 20x. A documented departure from the paper's Eq. 1 (a preconditioner: the
 # policy and the objective are the paper's), chosen on the tuning seeds 1000-1003
 # (experiments/calibration/README.md) and checked on the reported seeds
-# (experiments/paper_400_episodes_damped/; at full scale: experiments/{encoding_range,task_generalization}/damped/).
+# (experiments/paper_400_episodes_damped/; at full scale on the earlier start:
+# experiments/{encoding_range,task_generalization}/start_0.45/damped/).
 defaults:
   - paper
   - _self_
