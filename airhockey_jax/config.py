@@ -164,9 +164,9 @@ class EnvConfig:
     substep_unroll: int = 1  # physics substeps per loop iteration on the accelerator (speed only)
     # physics backend, a name of `physics.BACKENDS` (docs/physics.md): "planar" (physics/planar/:
     # MJX's pipeline ported to this model's 6 dofs and 7 contact pairs, elementwise over lanes;
-    # the default on every platform: on the 2-core CPU the smoke job gives the JAX backend's
-    # results 1.2x faster, experiments/benchmarks/), "jax" (MJX's JAX pipeline) or "warp"
-    # (MJX's MuJoCo Warp kernels, package warp-lang)
+    # the default on every platform, the fastest there with the JAX backend's results:
+    # experiments/benchmarks/), "jax" (MJX's JAX pipeline) or "warp" (MJX's MuJoCo Warp
+    # kernels, package warp-lang)
     mjx_impl: str = "planar"
     # planar physics as: "xla" (elementwise XLA ops), Pallas kernels over all lanes, one a
     # "substep" or one a "control_step" (the controller and all substeps; on a CPU kernels run in
@@ -546,9 +546,9 @@ class RunConfig:
     # a rerun, a resume or a run that differs only in values (seed, condition values,
     # readout values) loads its programs instead of compiling them
     compilation_cache_dir: Optional[str] = "outputs/.jax_cache"
-    # XLA's CPU fusion emitters for the sweep's programs (XLA's default: on). Off, the smoke job
-    # starts 1.5x faster on the CPU and learns as fast, the same successes and episode lengths
-    # (returns equal to 1e-4: a float rounding; experiments/benchmarks/README.md); no effect on a GPU
+    # XLA's CPU fusion emitters for the sweep's programs (XLA's default: on). Off by default: the
+    # smoke job starts faster on the CPU with the same successes and episode lengths (returns
+    # equal to float rounding; experiments/benchmarks/README.md, levers.md); no effect on a GPU
     xla_cpu_fusion_emitters: bool = False
     logger: str = "none"  # live curves per chunk: none, tensorboard or wandb (airhockey_jax.logger; results do not depend on it)
     env: EnvConfig = EnvConfig()
