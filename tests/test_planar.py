@@ -91,10 +91,11 @@ LAUNCH_XY = jnp.array([[1.0, 0.45], [1.0, 0.40], [1.2, 0.0], [0.9, -0.3]])
 LAUNCH_V = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
 
 
-def _launches(e, n_lanes=4, n_steps=50):
-    """The first `n_lanes` launches under "forward from step 8" in env `e`, one vmapped program."""
+def _launches(e, lanes=(0, 1, 2, 3), n_steps=50):
+    """The launches `lanes` under "forward from step 8" in env `e`, one vmapped program."""
     run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=n_steps)
-    return jax.device_get(jax.jit(jax.vmap(run))(LAUNCH_XY[:n_lanes], LAUNCH_V[:n_lanes]))
+    pick = jnp.asarray(lanes)
+    return jax.device_get(jax.jit(jax.vmap(run))(LAUNCH_XY[pick], LAUNCH_V[pick]))
 
 
 @pytest.fixture(scope="module")
@@ -116,8 +117,8 @@ def test_planar_env_runs_the_jax_backends_episodes(mjx_launches, env_cfg):
 
 def test_warp_backend_runs_the_jax_backends_episodes(mjx_launches, env_cfg):
     """`env.mjx_impl=warp` (MJX's MuJoCo Warp kernels) against MJX's JAX pipeline: the arm's
-    block of Warp's sparse M(q) is MuJoCo's, and the two lateral launches (one struck at step 8,
-    one missed) follow the same trajectories."""
+    block of Warp's sparse M(q) is MuJoCo's, and a lateral launch struck at step 8 and the shot
+    off the far side rim that the stroke misses follow the same trajectories."""
     pytest.importorskip("warp")
     warp_env = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="warp", warp_max_lanes=2))
     m = warp_env.mj_model
@@ -127,7 +128,8 @@ def test_warp_backend_runs_the_jax_backends_episodes(mjx_launches, env_cfg):
     full = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, full)
     np.testing.assert_allclose(np.asarray(warp_env.physics.arm_mass_matrix(warp_env.physics.put_data(d))), full[:3, :3], rtol=1e-6)
-    a, b = jax.tree.map(lambda x: x[:2], mjx_launches), _launches(warp_env, n_lanes=2)
+    a, b = jax.tree.map(lambda x: x[np.array([0, 3])], mjx_launches), _launches(warp_env, lanes=(0, 3))
+    assert a["success"].any(-1).tolist() == [True, False]
     np.testing.assert_array_equal(b["valid"], a["valid"])
     np.testing.assert_array_equal(b["success"], a["success"])
     np.testing.assert_allclose(b["obs"], a["obs"], atol=5e-4)
