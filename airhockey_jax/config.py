@@ -389,12 +389,15 @@ class AgentConfig:
     readout: ReadoutConfig = ReadoutConfig()
 
     def validate(self) -> None:
-        self.encoder.validate()
-        self.reservoir.validate()
-        self.readout.validate()
+        try:
+            self.encoder.validate()
+            self.reservoir.validate()
+            self.readout.validate()
+        except ConfigError as e:  # the parts name themselves (readout.x); the agent's key is agent.readout.x
+            raise ConfigError(f"agent.{e}") from None
         n_inputs = N_OBS * self.encoder.n_per_variable
         _check(self.reservoir.model != "none" or self.reservoir.n_neurons == n_inputs,
-               f"reservoir.model=none reads the encoder's {n_inputs} spike trains: set reservoir.n_neurons={n_inputs}")
+               f"agent.reservoir.model=none reads the encoder's {n_inputs} spike trains: set reservoir.n_neurons={n_inputs}")
 
 
 # ------------------------------------------------------------------ the trainer and the run
@@ -440,11 +443,7 @@ class TrainConfig:
 
     def validate(self) -> None:
         self.env.validate()
-        try:
-            self.agent.validate()
-        except ConfigError as e:  # the parts name themselves (readout.x); the run's key is agent.readout.x
-            msg = str(e)
-            raise ConfigError(f"agent.{msg}" if msg.split(".")[0] in ("encoder", "reservoir", "readout") else msg) from None
+        self.agent.validate()
         k = self.agent.readout.trials_per_update
         if self.n_episodes < k or self.n_episodes % k:
             raise ConfigError(f"n_episodes ({self.n_episodes}) must be a positive multiple of "

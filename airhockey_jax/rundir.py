@@ -179,7 +179,7 @@ def run_config(out_dir: str, warn=None) -> dict:
     return {**{k: v for k, v in written.items() if k in NOT_RESULTS}, **fingerprint}
 
 
-def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: int, trials_per_update: int = 2) -> Prior:
+def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: int, trials_per_update: int) -> Prior:
     """Check that a run of `fingerprint` may write into out_dir; raises ConfigError otherwise."""
     fp_path = os.path.join(out_dir, FINGERPRINT)
     present = [f for f in RESULT_FILES if os.path.exists(os.path.join(out_dir, f))]

@@ -60,10 +60,7 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
             with contextlib.suppress(ConfigError):
                 if rundir.inspect(out_dir, fingerprint, run.n_episodes, run.chunk_episodes,
                                   run.agent.readout.trials_per_update).complete:
-                    log(f"{out_dir} already holds this run, complete (read-only); nothing to do (its results: "
-                        "summary.json)")
-                    with open(os.path.join(out_dir, "summary.json")) as f:
-                        return json.load(f)
+                    return _complete(out_dir, log, " (read-only)")
         if os.path.islink(out_dir) and not os.path.exists(out_dir):
             raise ConfigError(f"the output directory {out_dir} is a symbolic link to {os.readlink(out_dir)}, which "
                               "does not exist; create its target or choose another directory") from None
@@ -72,9 +69,7 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
         prior = rundir.inspect(out_dir, fingerprint, run.n_episodes, run.chunk_episodes,
                                run.agent.readout.trials_per_update)
         if prior.complete:
-            log(f"{out_dir} already holds this run, complete; nothing to do (its results: summary.json)")
-            with open(os.path.join(out_dir, "summary.json")) as f:
-                return json.load(f)
+            return _complete(out_dir, log)
         if lead:  # the fingerprint first: every later file is this configuration's
             lock.claim()
             rundir.begin(out_dir, fingerprint)
@@ -98,6 +93,13 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
     finally:
         if lock is not None:
             lock.release()
+
+
+def _complete(out_dir: str, log, how: str = "") -> dict:
+    """Report a complete run in out_dir and return its summary, without compiling."""
+    log(f"{out_dir} already holds this run, complete{how}; nothing to do (its results: summary.json)")
+    with open(os.path.join(out_dir, "summary.json")) as f:
+        return json.load(f)
 
 
 def _note(logfile, line: str) -> None:

@@ -117,14 +117,16 @@ def reservoir_activity(path: str, lead_s: float, seed: int = 0):
     return stats
 
 
-def lane_trajectory(run_dir: str, condition=None, seed=None, untrained: bool = False, compilation_cache: bool = False):
+def lane_trajectory(run_dir: str, condition=None, seed=None, untrained: bool = False, compilation_cache: bool = False,
+                    run=None):
     """(run, condition name, seed index, evaluation summary, trajectory) of one lane of a finished
     run: the run's own evaluation episodes (its keys), with the trained or the initial weights;
-    trajectory fields are (episodes, control steps, ...) host arrays."""
+    trajectory fields are (episodes, control steps, ...) host arrays; `run`: the run's
+    `report.read_run`, where the caller has it."""
     from airhockey_jax.export import lane_of
     from airhockey_jax.report import load_run, read_run
 
-    run = read_run(run_dir)
+    run = read_run(run_dir) if run is None else run
     lane, name, seed = lane_of(run, condition, seed)  # before anything loads or compiles
     run, runner, fresh, state, _ = load_run(run_dir, compilation_cache, run)
     st = fresh if untrained else state
@@ -213,10 +215,10 @@ def write_video(run_dir: str, out: str | None = None, condition=None, seed=None,
         raise ConfigError(f"fps must be positive, got {fps}")
     from airhockey_jax.report import read_run
 
-    eval_episodes = read_run(run_dir).eval_episodes  # before anything loads or compiles
-    if episodes > eval_episodes:
-        raise ConfigError(f"the run has {eval_episodes} evaluation episode(s) per lane; asked for {episodes}")
-    run, name, seed, summ, traj = lane_trajectory(run_dir, condition, seed, untrained, compilation_cache)
+    run = read_run(run_dir)
+    if episodes > run.eval_episodes:  # before anything loads or compiles
+        raise ConfigError(f"the run has {run.eval_episodes} evaluation episode(s) per lane; asked for {episodes}")
+    run, name, seed, summ, traj = lane_trajectory(run_dir, condition, seed, untrained, compilation_cache, run)
     title = f"{name}, seed {seed}, {'untrained' if untrained else 'trained'}"
     frames = render_episodes(run, traj, range(episodes), title, raster_neurons)
     base = out or os.path.join(run_dir, "videos", f"{name}_seed{seed}{'_untrained' if untrained else ''}")

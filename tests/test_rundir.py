@@ -262,11 +262,13 @@ def test_a_start_that_failed_before_any_result_does_not_block_the_directory(tmp_
     run = tiny_run()
     fp = lambda r: rundir.result_config(to_dict(r))
     rundir.begin(str(tmp_path), fp(dataclasses.replace(run, seed=5)))
-    assert rundir.inspect(str(tmp_path), fp(run), run.n_episodes, run.chunk_episodes) == rundir.Prior()
+    assert rundir.inspect(str(tmp_path), fp(run), run.n_episodes, run.chunk_episodes,
+                          run.agent.readout.trials_per_update) == rundir.Prior()
     for damaged in ("null", json.dumps({**fp(run), "n_episodes": "4"})):
         (tmp_path / rundir.FINGERPRINT).write_text(damaged)
         with pytest.raises(ConfigError, match="fingerprint.json is damaged"):
-            rundir.inspect(str(tmp_path), fp(run), run.n_episodes, run.chunk_episodes)
+            rundir.inspect(str(tmp_path), fp(run), run.n_episodes, run.chunk_episodes,
+                          run.agent.readout.trials_per_update)
 
 
 def test_report_of_an_unfinished_run_says_so(tmp_path):
@@ -294,10 +296,13 @@ def test_an_option_added_since_a_run_defaults_to_that_run(tmp_path):
     rundir.begin(str(tmp_path), old)
     (tmp_path / "episodes.csv").write_text("")  # a run with a result: another configuration may not mix in
     fresh = lambda r: rundir.result_config(to_dict(r))
-    assert rundir.inspect(str(tmp_path), fresh(run), run.n_episodes, run.chunk_episodes).episodes_done == 0
+    assert rundir.inspect(str(tmp_path), fresh(run), run.n_episodes, run.chunk_episodes,
+                          run.agent.readout.trials_per_update).episodes_done == 0
     committed = dataclasses.replace(run, env=dataclasses.replace(run.env, primitives=PrimitiveConfig(commit=True)))
     with pytest.raises(ConfigError, match=r"env\.primitives\.commit \('<absent>' -> True\)"):
-        rundir.inspect(str(tmp_path), fresh(committed), run.n_episodes, run.chunk_episodes)
+        rundir.inspect(str(tmp_path), fresh(committed), run.n_episodes, run.chunk_episodes,
+                          run.agent.readout.trials_per_update)
     cv = dataclasses.replace(run, conditions=(dataclasses.replace(run.conditions[0], mismatch_cv=0.3),) + run.conditions[1:])
     with pytest.raises(ConfigError, match=r"conditions\[0\]\.mismatch_cv \('<absent>' -> 0\.3\)"):
-        rundir.inspect(str(tmp_path), fresh(cv), run.n_episodes, run.chunk_episodes)
+        rundir.inspect(str(tmp_path), fresh(cv), run.n_episodes, run.chunk_episodes,
+                          run.agent.readout.trials_per_update)
