@@ -81,32 +81,31 @@ def starts(c, speeds, y_m: float | None = None) -> np.ndarray:
     return np.array([(c.x_m, y, v * np.cos(h), v * np.sin(h)) for v in speeds])
 
 
-def oracle(env: AirHockeyEnv, starts: np.ndarray) -> np.ndarray:
-    """(starts, WAITS) bool: does "wait k control steps at home, then forward" succeed (Eq. 2)
-    from each start (x, y, vx, vy) in the robot frame (m, m/s)?"""
-
-    def one(s, k):
-        _, state = env.reset_to(s[:2], s[2:])
-        traj = rollout(env, state, lambda obs, t: (t >= k).astype(jnp.int32))
-        return traj["success"].any()
-
-    starts = jnp.asarray(starts, jnp.float32)
-    return np.asarray(jax.jit(jax.vmap(jax.vmap(one, (None, 0)), (0, None)))(starts, jnp.asarray(WAITS)))
-
-
-def corrections(env: AirHockeyEnv, starts: np.ndarray) -> np.ndarray:
-    """(starts, STRIKES x RETURNS) bool: does "forward k1 steps, home k2 steps, then forward"
-    succeed (Eq. 2) from each start (x, y, vx, vy) in the robot frame (m, m/s)?"""
-    k1, k2 = (a.ravel() for a in np.meshgrid(STRIKES, RETURNS, indexing="ij"))
+def open_loop_hits(env: AirHockeyEnv, starts: np.ndarray, strikes, returns) -> np.ndarray:
+    """(starts, policies) bool: does policy i, "forward strikes[i] control steps, home returns[i],
+    then forward", succeed (Eq. 2) from each start (x, y, vx, vy) in the robot frame (m, m/s)?
+    strikes[i] = 0 is "wait returns[i] steps at home, then forward"."""
 
     def one(s, a, b):
         _, state = env.reset_to(s[:2], s[2:])
         traj = rollout(env, state, lambda obs, t: ((t < a) | (t >= a + b)).astype(jnp.int32))
         return traj["success"].any()
 
-    starts = jnp.asarray(starts, jnp.float32)
     run = jax.jit(jax.vmap(jax.vmap(one, (None, 0, 0)), (0, None, None)))
-    return np.asarray(run(starts, jnp.asarray(k1), jnp.asarray(k2)))
+    return np.asarray(run(jnp.asarray(starts, jnp.float32), jnp.asarray(strikes), jnp.asarray(returns)))
+
+
+def oracle(env: AirHockeyEnv, starts: np.ndarray) -> np.ndarray:
+    """(starts, WAITS) bool: does "wait k control steps at home, then forward" succeed (Eq. 2)
+    from each start (x, y, vx, vy) in the robot frame (m, m/s)?"""
+    return open_loop_hits(env, starts, np.zeros_like(WAITS), WAITS)
+
+
+def corrections(env: AirHockeyEnv, starts: np.ndarray) -> np.ndarray:
+    """(starts, STRIKES x RETURNS) bool: does "forward k1 steps, home k2 steps, then forward"
+    succeed (Eq. 2) from each start (x, y, vx, vy) in the robot frame (m, m/s)?"""
+    k1, k2 = (a.ravel() for a in np.meshgrid(STRIKES, RETURNS, indexing="ij"))
+    return open_loop_hits(env, starts, k1, k2)
 
 
 def table_for(name: str, conditions) -> list:
