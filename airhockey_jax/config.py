@@ -2,11 +2,13 @@
 
 The dataclasses here are *static* configuration (hashable, frozen): they fix array shapes and the
 compiled program. Quantities that vary between lanes of one program (puck start distributions,
-encoder ranges, rule settings) live in pytrees built from them (`env.TaskParams`,
+encoder ranges, rule settings) live in pytrees built from them (`task.env.TaskParams`,
 `encoder.EncoderParams`, `readout.RuleParams`, `train.conditions_pytree`). The parts' configs come
 first, then the trainer's (`TrainConfig`) and the run's (`RunConfig`, its conditions and readout
-variants). The module imports the standard library only (validation reads the physics registry's
-names, no physics code): a config validates without JAX or MuJoCo.
+variants). The module imports the standard library only: each `validate` checks its own fields
+(the schema); the checks that need the physics (a registered backend, a puck start on the table)
+run where the run is built (`running.experiment.build_run_config`, `physics.check_backend`,
+`physics.geometry.check_puck_start`).
 Facts cited as "docs/facts.md §n" are the numbers taken from the paper and the reference environment.
 """
 
@@ -28,7 +30,8 @@ class ConfigError(ValueError):
     """A configuration value is invalid; raised before anything is compiled."""
 
 
-def _check(cond: bool, msg: str) -> None:
+def check(cond: bool, msg: str) -> None:
+    """ConfigError(msg) unless cond."""
     if not cond:
         raise ConfigError(msg)
 
@@ -65,17 +68,17 @@ class TableConfig:
     warmstart: bool = True  # the solver starts from the previous step's acceleration where that costs less
 
     def validate(self) -> None:
-        _check(self.puck_radius_m > 0 and self.mallet_radius_m > 0, "radii must be positive")
-        _check(0 < self.goal_half_width_m < self.half_width_m, "goal mouth must fit the end rim")
-        _check(self.timestep_s > 0, "timestep_s must be positive")
-        _check(self.solver_iterations >= 1 and self.solver_ls_iterations >= 1 and self.mjx_ls_iterations >= 1,
-               "solver_iterations, solver_ls_iterations and mjx_ls_iterations must be >= 1, got "
-               f"{self.solver_iterations}, {self.solver_ls_iterations}, {self.mjx_ls_iterations}")
-        _check(self.rim_condim in (1, 3), "rim_condim must be 1 or 3")
-        _check(self.cone in ("elliptic", "pyramidal"), f"cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
-        _check(self.cone == "elliptic" or self.rim_friction <= 10.0,
-               f"a pyramidal cone needs rim_friction <= 10 (its edges mix friction into the normal direction; "
-               f"the reference's no-slip 1e4 stops the puck dead at the rim), got {self.rim_friction}")
+        check(self.puck_radius_m > 0 and self.mallet_radius_m > 0, "radii must be positive")
+        check(0 < self.goal_half_width_m < self.half_width_m, "goal mouth must fit the end rim")
+        check(self.timestep_s > 0, "timestep_s must be positive")
+        check(self.solver_iterations >= 1 and self.solver_ls_iterations >= 1 and self.mjx_ls_iterations >= 1,
+              "solver_iterations, solver_ls_iterations and mjx_ls_iterations must be >= 1, got "
+              f"{self.solver_iterations}, {self.solver_ls_iterations}, {self.mjx_ls_iterations}")
+        check(self.rim_condim in (1, 3), "rim_condim must be 1 or 3")
+        check(self.cone in ("elliptic", "pyramidal"), f"cone must be 'elliptic' or 'pyramidal', got {self.cone!r}")
+        check(self.cone == "elliptic" or self.rim_friction <= 10.0,
+              f"a pyramidal cone needs rim_friction <= 10 (its edges mix friction into the normal direction; "
+              f"the reference's no-slip 1e4 stops the puck dead at the rim), got {self.rim_friction}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,10 +112,10 @@ class ArmConfig:
         return float(sum(self.link_lengths_m))
 
     def validate(self) -> None:
-        _check(all(l > 0 for l in self.link_lengths_m), "link lengths must be positive")
-        _check(0 < self.ik_min_radius_m < self.ik_max_radius_m < self.reach_m,
-               f"need 0 < ik_min_radius_m < ik_max_radius_m < reach {self.reach_m:.3f} m")
-        _check(0 < self.velocity_filter_new <= 1, "velocity_filter_new must be in (0, 1]")
+        check(all(l > 0 for l in self.link_lengths_m), "link lengths must be positive")
+        check(0 < self.ik_min_radius_m < self.ik_max_radius_m < self.reach_m,
+              f"need 0 < ik_min_radius_m < ik_max_radius_m < reach {self.reach_m:.3f} m")
+        check(0 < self.velocity_filter_new <= 1, "velocity_filter_new must be in (0, 1]")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,8 +140,8 @@ class PrimitiveConfig:
     commit: bool = False
 
     def validate(self) -> None:
-        _check(self.home_duration_s > 0 and self.forward_duration_s > 0,
-               "primitive durations must be positive")
+        check(self.home_duration_s > 0 and self.forward_duration_s > 0,
+              "primitive durations must be positive")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,52 +195,16 @@ class EnvConfig:
         self.table.validate()
         self.arm.validate()
         self.primitives.validate()
-        _check(self.n_substeps >= 1, "n_substeps must be >= 1")
-        _check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
-        from airhockey_jax.physics import BACKENDS  # the registry's names only: no physics code imported
+        check(self.n_substeps >= 1, "n_substeps must be >= 1")
+        check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
+        check(self.mjx_impl != "planar" or self.table.fuse_static_bodies,
+              "mjx_impl=planar is written for the fused body tree: env.table.fuse_static_bodies=false needs mjx_impl=jax")
+        check(self.planar_kernel in ("auto", "xla", "substep", "control_step"),
+              f"planar_kernel must be 'auto', 'xla', 'substep' or 'control_step', got {self.planar_kernel!r}")
+        check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")
+        check(self.time_limit_s > 0, f"time_limit_s must be positive, got {self.time_limit_s}")
+        check(self.max_steps >= 1, "time_limit_s is shorter than one control step")
 
-        names = [repr(n) for n in BACKENDS]
-        _check(self.mjx_impl in BACKENDS, f"mjx_impl must be {', '.join(names[:-1])} or {names[-1]}, got {self.mjx_impl!r}")
-        _check(self.mjx_impl != "planar" or self.table.fuse_static_bodies,
-               "mjx_impl=planar is written for the fused body tree: env.table.fuse_static_bodies=false needs mjx_impl=jax")
-        _check(self.planar_kernel in ("auto", "xla", "substep", "control_step"),
-               f"planar_kernel must be 'auto', 'xla', 'substep' or 'control_step', got {self.planar_kernel!r}")
-        _check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")
-        if self.mjx_impl == "warp":
-            from mujoco.mjx.warp import WARP_INSTALLED
-            _check(WARP_INSTALLED, "mjx_impl=warp needs NVIDIA Warp: pip install warp-lang")
-        _check(self.time_limit_s > 0, f"time_limit_s must be positive, got {self.time_limit_s}")
-        _check(self.max_steps >= 1, "time_limit_s is shorter than one control step")
-
-
-# Playing area in the robot frame (docs/facts.md §1).
-def table_bounds_robot(table: TableConfig) -> Tuple[float, float, float, float]:
-    """(x_min, x_max, y_min, y_max) of the playing area in the robot frame, metres."""
-    cx = -ROBOT_BASE_WORLD_X_M
-    return (cx - table.half_length_m, cx + table.half_length_m, -table.half_width_m, table.half_width_m)
-
-
-def check_puck_start(table: TableConfig, x_m: float, y_m: float, x_window_m: float = 0.0,
-                     speed_min_mps: float = 0.0, speed_max_mps: float = 0.0, y_window_m: float = 0.0,
-                     speeds_mps: Tuple[float, ...] = ()) -> None:
-    """ConfigError unless the start distribution (robot frame) keeps the puck on the table, its
-    speed range is ordered and non-negative and a speed set lies inside that range."""
-    x_lo, x_hi, y_lo, y_hi = table_bounds_robot(table)
-    r = table.puck_radius_m
-    _check(x_window_m >= 0, f"x_window_m must be >= 0, got {x_window_m}")
-    _check(y_window_m >= 0, f"y_window_m must be >= 0, got {y_window_m}")
-    _check(speed_min_mps >= 0 and speed_max_mps >= 0, f"speeds must be >= 0, got [{speed_min_mps}, {speed_max_mps}]")
-    _check(speed_min_mps <= speed_max_mps, f"speed range has min > max: [{speed_min_mps}, {speed_max_mps}] m/s")
-    _check(all(isinstance(v, (int, float)) and math.isfinite(v) for v in speeds_mps),
-           f"speeds_mps must be finite numbers, got {list(speeds_mps)}")
-    _check(all(speed_min_mps <= v <= speed_max_mps for v in speeds_mps),
-           f"speeds_mps {list(speeds_mps)} must lie in [speed_min_mps, speed_max_mps] = [{speed_min_mps}, "
-           f"{speed_max_mps}] m/s (the range the encoder's velocity tuning spans)")
-    xa, xb = x_m - x_window_m / 2, x_m + x_window_m / 2
-    ya, yb = y_m - y_window_m / 2, y_m + y_window_m / 2
-    _check(x_lo + r <= xa and xb <= x_hi - r and y_lo + r <= ya and yb <= y_hi - r,
-           f"puck start x in [{xa:.3f}, {xb:.3f}], y in [{ya:.3f}, {yb:.3f}] m (robot frame) is outside the table: "
-           f"the puck centre must stay in x [{x_lo + r:.3f}, {x_hi - r:.3f}], y [{y_lo + r:.3f}, {y_hi - r:.3f}]")
 
 
 VELOCITY_SPANS = ("symmetric", "launch")
@@ -267,12 +234,12 @@ class EncoderConfig:
     velocity_span: str = "symmetric"  # "symmetric": [-v, v]; "launch": the launch's range per component
 
     def validate(self) -> None:
-        _check(self.velocity_span in VELOCITY_SPANS, f"encoder.velocity_span must be one of {VELOCITY_SPANS}, got {self.velocity_span!r}")
-        _check(self.n_per_variable >= 2, "encoder.n_per_variable must be >= 2")
-        _check(0 < self.peak_rate_hz <= 1000.0, "encoder.peak_rate_hz must be in (0, 1000] (1 kHz steps)")
-        _check(self.width_factor > 0, "encoder.width_factor must be positive")
-        _check(0 <= self.phase < 1, "encoder.phase must be in [0, 1)")
-        _check(self.velocity_range_mps is None or self.velocity_range_mps > 0, "encoder.velocity_range_mps must be positive")
+        check(self.velocity_span in VELOCITY_SPANS, f"encoder.velocity_span must be one of {VELOCITY_SPANS}, got {self.velocity_span!r}")
+        check(self.n_per_variable >= 2, "encoder.n_per_variable must be >= 2")
+        check(0 < self.peak_rate_hz <= 1000.0, "encoder.peak_rate_hz must be in (0, 1000] (1 kHz steps)")
+        check(self.width_factor > 0, "encoder.width_factor must be positive")
+        check(0 <= self.phase < 1, "encoder.phase must be in [0, 1)")
+        check(self.velocity_range_mps is None or self.velocity_range_mps > 0, "encoder.velocity_range_mps must be positive")
 
 
 RESERVOIR_MODELS = ("adex", "rate", "none")  # the names of agent.WINDOWS
@@ -322,19 +289,19 @@ class ReservoirConfig:
         return int(round(control_dt_s * 1000.0 / self.dt_ms))
 
     def validate(self) -> None:
-        _check(self.n_neurons >= 1, f"reservoir.n_neurons must be >= 1, got {self.n_neurons}")
-        _check(1 <= self.fan_in, "reservoir.fan_in must be >= 1")
-        _check(self.max_multiplicity >= 1, "reservoir.max_multiplicity must be >= 1")
-        _check(self.connectivity in ("distinct", "partition"),
-               f"reservoir.connectivity must be 'distinct' or 'partition', got {self.connectivity!r}")
+        check(self.n_neurons >= 1, f"reservoir.n_neurons must be >= 1, got {self.n_neurons}")
+        check(1 <= self.fan_in, "reservoir.fan_in must be >= 1")
+        check(self.max_multiplicity >= 1, "reservoir.max_multiplicity must be >= 1")
+        check(self.connectivity in ("distinct", "partition"),
+              f"reservoir.connectivity must be 'distinct' or 'partition', got {self.connectivity!r}")
         for name in ("dt_ms", "tau_mem_ms", "tau_syn_ms", "tau_ahp_ms", "gain_ratio", "threshold_pA"):
-            _check(getattr(self, name) > 0, f"reservoir.{name} must be positive")
-        _check(self.refractory_ms >= 0 and self.mismatch_cv >= 0 and self.noise_pA >= 0,
-               "reservoir.refractory_ms, mismatch_cv and noise_pA must be >= 0")
-        _check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
-        _check(self.scan_unroll >= 1, "reservoir.scan_unroll must be >= 1")
-        _check(self.preroll_windows >= 0, f"reservoir.preroll_windows must be >= 0, got {self.preroll_windows}")
-        _check(self.model in RESERVOIR_MODELS, f"reservoir.model must be one of {RESERVOIR_MODELS}, got {self.model!r}")
+            check(getattr(self, name) > 0, f"reservoir.{name} must be positive")
+        check(self.refractory_ms >= 0 and self.mismatch_cv >= 0 and self.noise_pA >= 0,
+              "reservoir.refractory_ms, mismatch_cv and noise_pA must be >= 0")
+        check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
+        check(self.scan_unroll >= 1, "reservoir.scan_unroll must be >= 1")
+        check(self.preroll_windows >= 0, f"reservoir.preroll_windows must be >= 0, got {self.preroll_windows}")
+        check(self.model in RESERVOIR_MODELS, f"reservoir.model must be one of {RESERVOIR_MODELS}, got {self.model!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -361,19 +328,19 @@ class ReadoutConfig:
     lr_half_life_updates: float = 0.0
 
     def validate(self) -> None:
-        _check(self.n_actions == 2, "readout.n_actions must be 2 (home, forward)")
-        _check(self.filter_frames > 0, "readout.filter_frames must be positive")
-        _check(self.learning_rate > 0, f"readout.learning_rate must be positive, got {self.learning_rate}")
-        _check(0 <= self.gamma <= 1, "readout.gamma must be in [0, 1]")
-        _check(self.trials_per_update >= 1, "readout.trials_per_update must be >= 1")
-        _check(self.optimizer in ("sgd", "adam"), f"readout.optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
-        _check(self.init_std >= 0, "readout.init_std must be >= 0")
-        _check(0 <= self.baseline_rate <= 1, f"readout.baseline_rate must be in [0, 1], got {self.baseline_rate}")
-        _check(self.warmup_updates >= 0, f"readout.warmup_updates must be >= 0, got {self.warmup_updates}")
-        _check(self.lr_half_life_updates >= 0,
-               f"readout.lr_half_life_updates must be >= 0, got {self.lr_half_life_updates}")
-        _check(0 <= self.mean_direction_damping < 1,
-               f"readout.mean_direction_damping must be in [0, 1), got {self.mean_direction_damping}")
+        check(self.n_actions == 2, "readout.n_actions must be 2 (home, forward)")
+        check(self.filter_frames > 0, "readout.filter_frames must be positive")
+        check(self.learning_rate > 0, f"readout.learning_rate must be positive, got {self.learning_rate}")
+        check(0 <= self.gamma <= 1, "readout.gamma must be in [0, 1]")
+        check(self.trials_per_update >= 1, "readout.trials_per_update must be >= 1")
+        check(self.optimizer in ("sgd", "adam"), f"readout.optimizer must be 'sgd' or 'adam', got {self.optimizer!r}")
+        check(self.init_std >= 0, "readout.init_std must be >= 0")
+        check(0 <= self.baseline_rate <= 1, f"readout.baseline_rate must be in [0, 1], got {self.baseline_rate}")
+        check(self.warmup_updates >= 0, f"readout.warmup_updates must be >= 0, got {self.warmup_updates}")
+        check(self.lr_half_life_updates >= 0,
+              f"readout.lr_half_life_updates must be >= 0, got {self.lr_half_life_updates}")
+        check(0 <= self.mean_direction_damping < 1,
+              f"readout.mean_direction_damping must be in [0, 1), got {self.mean_direction_damping}")
 
 
 # The ReadoutConfig fields that may differ between the lanes of one program (learner variants,
@@ -396,14 +363,14 @@ class AgentConfig:
         except ConfigError as e:  # the parts name themselves (readout.x); the agent's key is agent.readout.x
             raise ConfigError(f"agent.{e}") from None
         n_inputs = N_OBS * self.encoder.n_per_variable
-        _check(self.reservoir.model != "none" or self.reservoir.n_neurons == n_inputs,
-               f"agent.reservoir.model=none reads the encoder's {n_inputs} spike trains: set reservoir.n_neurons={n_inputs}")
+        check(self.reservoir.model != "none" or self.reservoir.n_neurons == n_inputs,
+              f"agent.reservoir.model=none reads the encoder's {n_inputs} spike trains: set reservoir.n_neurons={n_inputs}")
 
 
 # ------------------------------------------------------------------ the trainer and the run
 @dataclasses.dataclass(frozen=True)
 class MlpBaselineConfig:
-    """The policy-gradient baseline (`mlp_baseline.py`): a small MLP on the six raw observations,
+    """The policy-gradient baseline (`baselines/mlp.py`): a small MLP on the six raw observations,
     scaled to [-1, 1] by the condition's encoder ranges, trained by REINFORCE with a running-mean
     return baseline and Adam; the eligibility trace's decay and the trials per update are the
     readout's (`agent.readout.gamma`, `trials_per_update`), so the episodes compare one to one."""
@@ -413,9 +380,9 @@ class MlpBaselineConfig:
     baseline_rate: float = 0.1  # b <- b + rate (mean return of the update - b)
 
     def validate(self) -> None:
-        _check(all(h >= 1 for h in self.hidden), f"mlp.hidden sizes must be >= 1, got {list(self.hidden)}")
-        _check(self.learning_rate > 0, f"mlp.learning_rate must be positive, got {self.learning_rate}")
-        _check(0 <= self.baseline_rate <= 1, f"mlp.baseline_rate must be in [0, 1], got {self.baseline_rate}")
+        check(all(h >= 1 for h in self.hidden), f"mlp.hidden sizes must be >= 1, got {list(self.hidden)}")
+        check(self.learning_rate > 0, f"mlp.learning_rate must be positive, got {self.learning_rate}")
+        check(0 <= self.baseline_rate <= 1, f"mlp.baseline_rate must be in [0, 1], got {self.baseline_rate}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -482,7 +449,7 @@ class ReadoutVariant:
 
 @dataclasses.dataclass(frozen=True)
 class ConditionConfig:
-    """A puck start distribution (robot frame; see `env.TaskParams`) and, optionally, the
+    """A puck start distribution (robot frame; see `task.env.TaskParams`) and, optionally, the
     condition's own learning-rule settings."""
 
     name: str = "stationary"
@@ -549,9 +516,12 @@ class RunConfig:
     # smoke job starts faster on the CPU with the same successes and episode lengths (returns
     # equal to float rounding; experiments/benchmarks/README.md, levers.md); no effect on a GPU
     xla_cpu_fusion_emitters: bool = False
-    logger: str = "none"  # live curves per chunk: none, tensorboard or wandb (airhockey_jax.logger; results do not depend on it)
+    logger: str = "none"  # live curves per chunk: none, tensorboard or wandb (airhockey_jax.running.logger; results do not depend on it)
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()
+    # the MLP baseline's learner (`python -m airhockey_jax.baselines.mlp`, keys mlp.*); the sweep
+    # does not read it
+    mlp: MlpBaselineConfig = MlpBaselineConfig()
 
     def train_config(self) -> TrainConfig:
         """The trainer's static config: the conditions' longest delay and whether any is noisy
@@ -564,6 +534,7 @@ class RunConfig:
 
     def validate(self) -> None:
         self.train_config().validate()
+        self.mlp.validate()
         if self.n_devices < 0:
             raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
         if not 0 <= self.seed < 2**32:  # JAX keys hold 32 bits of an integer seed: larger ones alias
@@ -584,8 +555,6 @@ class RunConfig:
             raise ConfigError("readout_variants are expanded into the conditions first (experiment.expand_variants)")
         for c in self.conditions:
             try:
-                check_puck_start(self.env.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps, c.y_window_m,
-                                 c.speeds_mps)
                 readout_of(self.agent.readout, c).validate()
             except ConfigError as e:
                 raise ConfigError(f"condition {c.name!r}: {e}") from None
@@ -602,21 +571,4 @@ def readout_of(readout: ReadoutConfig, c: "ConditionConfig") -> ReadoutConfig:
     return dataclasses.replace(readout, **c.readout.set_fields())
 
 
-_NO_DEFAULT = object()
 
-
-def field_default(path: str, root: type = RunConfig) -> Any:
-    """The code's default of the config leaf at a flattened path such as `env.primitives.commit`
-    or `conditions[3].mismatch_cv` (a list entry by its element type's defaults), as `to_dict`
-    writes it (tuples as lists); `_NO_DEFAULT` where the path names no leaf of the defaults."""
-    obj: Any = root()
-    for part in path.split("."):
-        name = part.split("[")[0]
-        if not dataclasses.is_dataclass(obj) or name not in {f.name for f in dataclasses.fields(obj)}:
-            return _NO_DEFAULT
-        if "[" in part:  # an entry of a tuple of dataclasses
-            obj = typing.get_args(typing.get_type_hints(type(obj))[name])[0]()
-        else:
-            obj = getattr(obj, name)
-    plain = lambda x: [plain(v) for v in x] if isinstance(x, tuple) else x
-    return _NO_DEFAULT if dataclasses.is_dataclass(obj) else plain(obj)

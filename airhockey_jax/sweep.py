@@ -16,7 +16,6 @@ import contextlib
 import errno
 import io
 import json
-import logging
 import os
 import signal
 import sys
@@ -29,12 +28,21 @@ import yaml
 with contextlib.redirect_stdout(io.StringIO()):  # MJX prints a line for each optional backend not installed (warp-lang)
     import mujoco.mjx  # noqa: F401
 
-from airhockey_jax import results, rundir
-from airhockey_jax.logger import NullLogger, chunk_scalars, make_logger
-from airhockey_jax.checkpoint import empty_metrics, restore_latest, to_saveable
+from airhockey_jax.analysis import results
 from airhockey_jax.config import ConfigError, RunConfig
-from airhockey_jax.experiment import build_run_config, compose, to_dict
-from airhockey_jax.runner import LearningError, PhysicsError, Runner, check_memory, layout
+from airhockey_jax.running import rundir
+from airhockey_jax.running.checkpoint import empty_metrics, restore_latest, to_saveable
+from airhockey_jax.running.experiment import build_run_config, compose, to_dict
+from airhockey_jax.running.logger import NullLogger, chunk_scalars, make_logger
+from airhockey_jax.running.runner import (
+    LearningError,
+    PhysicsError,
+    Runner,
+    check_memory,
+    layout,
+    quiet_libraries,
+    use_compilation_cache,
+)
 
 
 def _fmt(seconds: float) -> str:
@@ -143,7 +151,7 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
             if prior.run_episodes < run.n_episodes else ""
         log(f"resumed from the checkpoint after {done} episodes{extended}")
     if lead:  # only now: a refused rerun must not overwrite the config of the run it would mix with
-        results.atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
+        rundir.atomic_write(os.path.join(out_dir, "config.yaml"), yaml.safe_dump(to_dict(run), sort_keys=False))
 
     t_run = time.time()
     chunks_left = (run.n_episodes - done) // run.chunk_episodes
@@ -218,26 +226,12 @@ def _chunk(run, runner, manager, state, metrics, done, i, chunks_left, t0, t_run
     return state, done
 
 
-def use_compilation_cache(run: RunConfig) -> None:
-    """Turn on JAX's persistent compilation cache at `run.compilation_cache_dir` (None: leave it
-    off), so a rerun or a run of the same shapes skips compiling. A process-wide JAX setting:
-    only the command-line entry points call it."""
-    if run.compilation_cache_dir:
-        jax.config.update("jax_compilation_cache_dir", os.path.abspath(os.path.expanduser(run.compilation_cache_dir)))
-
 
 USAGE = """usage: python -m airhockey_jax.sweep [+experiment=NAME] [KEY=VALUE ...]
 
 Runs an experiment (conf/experiment/NAME.yaml) with Hydra overrides of conf/config.yaml, into
 hydra.run.dir (default outputs/<name>); rerun the same command to resume an interrupted run."""
 
-
-def quiet_libraries() -> None:
-    """Silence the libraries' start-up chatter (JAX's platform probes, orbax's per-save lines)."""
-    for name in ("absl", "jax._src.xla_bridge", "jax._src.compiler", "orbax"):
-        logging.getLogger(name).setLevel(logging.ERROR)
-    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
-    os.environ.setdefault("GRPC_VERBOSITY", "ERROR")
 
 
 class Terminated(KeyboardInterrupt):

@@ -36,7 +36,7 @@ from airhockey_jax.agent import reservoir as res
 from airhockey_jax.agent import sensor as sensor_lib
 from airhockey_jax.agent.agent import Agent, AgentState
 from airhockey_jax.config import RunConfig, TrainConfig, readout_of
-from airhockey_jax.env import AirHockeyEnv, EnvState, TaskParams, make_task
+from airhockey_jax.task.env import AirHockeyEnv, EnvState, TaskParams, make_task
 
 
 @chex.dataclass

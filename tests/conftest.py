@@ -17,15 +17,15 @@ jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 from airhockey_jax.config import EnvConfig
-from airhockey_jax.env import AirHockeyEnv
+from airhockey_jax.task.env import AirHockeyEnv
 
 
 @pytest.fixture(scope="module")
 def tiny():
     """The plumbing tests' tiny run (tiny.py), its trainer functions and stacked conditions."""
-    from airhockey_jax.train import conditions_pytree
-    from airhockey_jax.train import make_train
     from tiny import tiny_run
+
+    from airhockey_jax.train import conditions_pytree, make_train
 
     run = tiny_run()
     return run, make_train(run.train_config()), conditions_pytree(run)

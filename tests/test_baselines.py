@@ -1,13 +1,15 @@
 """The MLP policy-gradient baseline: its gradient is REINFORCE's, and it learns the stationary puck."""
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
+from tiny import _cond, tiny_run
 
-from airhockey_jax import mlp_baseline
+from airhockey_jax.baselines import mlp as mlp_baseline
 from airhockey_jax.config import ConditionConfig, EnvConfig, MlpBaselineConfig, RunConfig
 from airhockey_jax.train import conditions_pytree
-from tiny import _cond, tiny_run
 
 
 def test_mlp_gradient_is_reinforce_with_the_discounted_reward_to_go():
@@ -37,7 +39,8 @@ def test_mlp_baseline_learns_the_stationary_puck(tmp_path):
     final success is high."""
     run = RunConfig(name="mlp", n_seeds=2, n_episodes=60, chunk_episodes=60, conditions=(ConditionConfig(),),
                     env=EnvConfig(), compilation_cache_dir=None)
-    summary = mlp_baseline.run(run, MlpBaselineConfig(hidden=(32, 32), learning_rate=3e-3), str(tmp_path), log=lambda s: None)
+    run = dataclasses.replace(run, mlp=MlpBaselineConfig(hidden=(32, 32), learning_rate=3e-3))
+    summary = mlp_baseline.run(run, str(tmp_path), log=lambda s: None)
     rows = np.genfromtxt(tmp_path / "episodes.csv", delimiter=",", names=True, dtype=None, encoding=None)
     length = rows["length"].reshape(2, 60)
     assert summary["conditions"]["stationary"]["final_success_mean"] >= 0.9

@@ -7,13 +7,12 @@ import sys
 import tempfile
 
 import jax
+import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
 import pytest
 import yaml
 
-import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
 from airhockey_jax.config import ConfigError, EnvConfig, RunConfig, readout_of
-from airhockey_jax.experiment import build_run_config, compose, to_dict
-
+from airhockey_jax.running.experiment import build_run_config, compose, to_dict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -93,7 +92,7 @@ def test_default_physics_is_planar_its_kernel_chosen_by_platform():
 def test_xla_cpu_options_reach_cpu_programs_only():
     """The sweep's XLA options: on the CPU an option this XLA knows (an unknown name fails the
     compile), on a GPU none."""
-    from airhockey_jax.runner import compiler_options
+    from airhockey_jax.running.runner import compiler_options
 
     off, on = RunConfig(), dataclasses.replace(RunConfig(), xla_cpu_fusion_emitters=True)
     assert compiler_options(off, "cpu") == (("xla_cpu_use_fusion_emitters", False),)
@@ -138,7 +137,7 @@ def test_experiments_compose_and_validate(name):
 
 
 def test_report_finds_an_experiments_conditions_declared_by_name():
-    from airhockey_jax.report import experiment_conditions
+    from airhockey_jax.analysis.report import experiment_conditions
 
     for name in ("encoding_range", "paper"):  # conditions named from conf/conditions.yaml
         assert experiment_conditions(name) == [c.name for c in build_run_config(compose([f"+experiment={name}"])[0]).conditions]

@@ -3,10 +3,9 @@
 import dataclasses
 import math
 
-import pytest
-
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from airhockey_jax.agent import encoder as enc
 from airhockey_jax.config import ConfigError, EncoderConfig, TableConfig

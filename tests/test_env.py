@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from airhockey_jax import arm as arm_lib
-from airhockey_jax import primitives
+from airhockey_jax.analysis.viz import scripted_policy
 from airhockey_jax.config import ConfigError, EnvConfig
-from airhockey_jax.env import AirHockeyEnv, make_task, rollout
-from airhockey_jax.viz import scripted_policy
+from airhockey_jax.physics import arm as arm_lib
+from airhockey_jax.task import primitives
+from airhockey_jax.task.env import AirHockeyEnv, make_task, rollout
 
 
 def test_ik_round_trip_over_workspace(env_cfg):

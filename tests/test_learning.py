@@ -4,11 +4,20 @@ reservoir and for the two reservoir baselines of the same readout and rule."""
 import jax
 import numpy as np
 import pytest
-
-from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, AgentConfig, ConditionConfig, EnvConfig, PrimitiveConfig,
-                                  ReadoutConfig, ReservoirConfig, RunConfig, TableConfig)
-from airhockey_jax.train import conditions_pytree, make_train
 from tiny import _cond
+
+from airhockey_jax.config import (
+    REFERENCE_PUCK_DAMPING_NSPM,
+    AgentConfig,
+    ConditionConfig,
+    EnvConfig,
+    PrimitiveConfig,
+    ReadoutConfig,
+    ReservoirConfig,
+    RunConfig,
+    TableConfig,
+)
+from airhockey_jax.train import conditions_pytree, make_train
 
 
 def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_episodes: int) -> None:

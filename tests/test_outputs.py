@@ -5,12 +5,12 @@ import struct
 
 import numpy as np
 import pytest
-
-from airhockey_jax import export, viz
-from airhockey_jax.config import ConfigError
-from airhockey_jax.report import load_run
-from airhockey_jax.sweep import execute
 from tiny import tiny_run
+
+from airhockey_jax.analysis import export, viz
+from airhockey_jax.analysis.saved import load_run
+from airhockey_jax.config import ConfigError
+from airhockey_jax.sweep import execute
 
 
 @pytest.fixture(scope="module")

@@ -11,8 +11,8 @@ import pytest
 from mujoco import mjx
 
 from airhockey_jax.physics import planar
-from airhockey_jax.env import AirHockeyEnv, rollout
 from airhockey_jax.physics.table import make_model, put_mjx_model
+from airhockey_jax.task.env import AirHockeyEnv, rollout
 
 
 def _cone_cfg(env_cfg, cone):

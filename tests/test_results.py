@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from airhockey_jax import results
+from airhockey_jax.analysis import results
+from airhockey_jax.running import rundir
 
 
 def test_paper_comparison_hand_computed():
@@ -48,7 +49,7 @@ def test_a_failed_atomic_write_leaves_the_old_file_and_no_temporary(tmp_path):
     import pytest
 
     path = tmp_path / "summary.json"
-    results.atomic_write(str(path), "old")
+    rundir.atomic_write(str(path), "old")
     with pytest.raises(TypeError):
-        results.atomic_write(str(path), 123)
+        rundir.atomic_write(str(path), 123)
     assert path.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["summary.json"]

@@ -7,11 +7,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tiny import _cond, _with_baseline, tiny_run
 
 from airhockey_jax.agent import readout as ro
 from airhockey_jax.config import ReadoutConfig
 from airhockey_jax.train import conditions_pytree, make_train
-from tiny import _cond, _with_baseline, tiny_run
 
 
 def test_eprop_gradient_matches_brute_force_eq1(tiny):

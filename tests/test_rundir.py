@@ -12,9 +12,10 @@ import jax
 import pytest
 from tiny import BACKEND_COMPILE, tiny_run
 
-from airhockey_jax import rundir, sweep
+from airhockey_jax import sweep
 from airhockey_jax.config import ConfigError, ReadoutConfig
-from airhockey_jax.runner import LearningError
+from airhockey_jax.running import rundir
+from airhockey_jax.running.runner import LearningError
 from airhockey_jax.sweep import execute
 
 
@@ -153,7 +154,7 @@ def test_non_finite_learned_state_stops_the_run(tmp_path):
 
 
 def test_a_run_too_large_for_memory_is_refused_before_compiling(tmp_path):
-    from airhockey_jax.runner import MEMORY_SHARE, device_memory_bytes, estimated_bytes_per_device
+    from airhockey_jax.running.runner import MEMORY_SHARE, device_memory_bytes, estimated_bytes_per_device
 
     with _Compiles() as c, pytest.raises(ConfigError, match="GiB per device"):
         execute(tiny_run(n_seeds=10**9), str(tmp_path), log=lambda s: None)
@@ -197,7 +198,7 @@ def test_missing_results_are_rebuilt_and_analysis_trusts_the_fingerprint(tmp_pat
     """A complete run is complete only with all its results: with episodes.csv deleted a rerun
     rebuilds it from the last checkpoint, byte for byte, without training. The analysis commands
     rebuild a run from its fingerprint: a hand edit of config.yaml's seed is named and ignored."""
-    from airhockey_jax.report import load_run
+    from airhockey_jax.analysis.saved import load_run
 
     run = tiny_run()
     execute(run, str(tmp_path), log=lambda s: None)
@@ -214,8 +215,8 @@ def test_missing_results_are_rebuilt_and_analysis_trusts_the_fingerprint(tmp_pat
     assert loaded.seed == 0 and loaded.agent == run.agent and loaded.conditions == run.conditions
     assert "differs from fingerprint.json in seed (0 -> 7)" in capsys.readouterr().err
     # an agent or episode the run does not have is refused before anything loads or compiles
-    from airhockey_jax.export import export_agent
-    from airhockey_jax.viz import write_video
+    from airhockey_jax.analysis.export import export_agent
+    from airhockey_jax.analysis.viz import write_video
 
     with _Compiles() as c:
         with pytest.raises(ConfigError, match=r"seed must be in 0\.\.1"):
@@ -257,7 +258,7 @@ def test_a_dangling_link_as_the_output_directory_is_named(tmp_path):
 def test_a_start_that_failed_before_any_result_does_not_block_the_directory(tmp_path):
     """A fingerprint with no checkpoint and no result (a start that failed while compiling) leaves
     nothing to keep: another configuration may start there. A damaged fingerprint is named."""
-    from airhockey_jax.experiment import to_dict
+    from airhockey_jax.running.experiment import to_dict
 
     run = tiny_run()
     fp = lambda r: rundir.result_config(to_dict(r))
@@ -272,7 +273,7 @@ def test_a_start_that_failed_before_any_result_does_not_block_the_directory(tmp_
 
 
 def test_report_of_an_unfinished_run_says_so(tmp_path):
-    from airhockey_jax.report import load_run
+    from airhockey_jax.analysis.saved import load_run
 
     run = tiny_run()
     with pytest.raises(_Interrupt):
@@ -286,7 +287,7 @@ def test_an_option_added_since_a_run_defaults_to_that_run(tmp_path):
     configuration while the option keeps its default (which is the behaviour that wrote it), and
     another configuration once it does not; a key absent from the old run counts at any depth."""
     from airhockey_jax.config import PrimitiveConfig
-    from airhockey_jax.experiment import to_dict
+    from airhockey_jax.running.experiment import to_dict
 
     run = tiny_run()
     old = rundir.result_config(to_dict(run))

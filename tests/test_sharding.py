@@ -17,7 +17,7 @@ SCRIPT = textwrap.dedent(
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     from tiny import tiny_run
-    from airhockey_jax.runner import Runner
+    from airhockey_jax.running.runner import Runner
     from airhockey_jax.sweep import execute
     import dataclasses
     assert jax.device_count() == 4, jax.devices()

@@ -10,8 +10,8 @@ import pytest
 from mujoco import mjx
 
 from airhockey_jax.config import REFERENCE_PUCK_DAMPING_NSPM, ROBOT_BASE_WORLD_X_M, EnvConfig, TableConfig
-from airhockey_jax.env import AirHockeyEnv
 from airhockey_jax.physics.table import make_model, put_mjx_model
+from airhockey_jax.task.env import AirHockeyEnv
 
 Q_HOME = [-1.1609919, 1.3135552, 1.3135552]
 
@@ -148,7 +148,7 @@ def test_no_tunnelling_up_to_5_mps(env_cfg):
 
 def test_mallet_hit_transfers_momentum(env, env_cfg):
     """Puck at rest 1.0 m ahead; forward primitive: the puck leaves faster than the mallet came."""
-    from airhockey_jax.env import rollout
+    from airhockey_jax.task.env import rollout
 
     obs, state = env.reset_to(jnp.array([1.0, 0.0]), jnp.zeros(2))
     traj = jax.jit(lambda s: rollout(env, s, lambda o, t: jnp.int32(1)))(state)

@@ -7,15 +7,24 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
-from airhockey_jax.agent import encoder as enc, readout as ro, reservoir as res
-from airhockey_jax.config import (REFERENCE_PUCK_DAMPING_NSPM, ConditionConfig, ConfigError, EnvConfig, ReadoutOverrides,
-                                  ReadoutVariant, TableConfig)
-from airhockey_jax.env import AirHockeyEnv
-from airhockey_jax.runner import PhysicsError, Runner
-from airhockey_jax.sweep import execute
-from airhockey_jax.train import conditions_pytree, make_train
 from tiny import BACKEND_COMPILE, LATERAL, _cond, _with_baseline, tiny_run
+
+from airhockey_jax.agent import encoder as enc
+from airhockey_jax.agent import readout as ro
+from airhockey_jax.agent import reservoir as res
+from airhockey_jax.config import (
+    REFERENCE_PUCK_DAMPING_NSPM,
+    ConditionConfig,
+    ConfigError,
+    EnvConfig,
+    ReadoutOverrides,
+    ReadoutVariant,
+    TableConfig,
+)
+from airhockey_jax.running.runner import PhysicsError, Runner
+from airhockey_jax.sweep import execute
+from airhockey_jax.task.env import AirHockeyEnv
+from airhockey_jax.train import conditions_pytree, make_train
 
 
 def test_readout_variants_are_lanes_equal_to_their_own_runs():
@@ -154,7 +163,7 @@ def test_report_of_a_subset_reproduces_the_runs_own_results(tmp_path):
     its statistics and per-episode rows are the run's own for those conditions."""
     import gzip
 
-    from airhockey_jax.report import report
+    from airhockey_jax.analysis.report import report
 
     damped = ReadoutVariant("damped", ReadoutOverrides(mean_direction_damping=0.5))
     run = tiny_run(readout_variants=(ReadoutVariant("eq1"), damped))

@@ -4,11 +4,10 @@ the physics-free stand-in of kinematic.py (imported here, which registers it).""
 import dataclasses
 
 import jax
-
 import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
-from airhockey_jax.config import AgentConfig, ConditionConfig, EnvConfig, ReadoutConfig, ReservoirConfig, RunConfig
-from airhockey_jax.experiment import expand_variants
 
+from airhockey_jax.config import AgentConfig, ConditionConfig, EnvConfig, ReadoutConfig, ReservoirConfig, RunConfig
+from airhockey_jax.running.experiment import expand_variants
 
 BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"  # JAX's monitoring event of an XLA compile
 LATERAL = ConditionConfig(name="lateral", x_m=1.0, y_m=0.3, speed_min_mps=1.0, speed_max_mps=1.5)

@@ -16,7 +16,8 @@ import math
 import chex
 import jax.numpy as jnp
 
-from airhockey_jax.config import EncoderConfig, TableConfig, table_bounds_robot
+from airhockey_jax.config import EncoderConfig, TableConfig
+from airhockey_jax.physics.geometry import table_bounds_robot
 
 
 @chex.dataclass

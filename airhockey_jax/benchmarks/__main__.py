@@ -11,7 +11,8 @@ import jax
 from airhockey_jax import benchmarks
 from airhockey_jax.benchmarks.levers import LEVER_BASE, LEVERS, bench_levers, substep_kernels
 from airhockey_jax.benchmarks.numpy_baseline import bench_numpy_agent, bench_python_loop
-from airhockey_jax.benchmarks.record import meta as _meta, write_json as _write_json
+from airhockey_jax.benchmarks.record import meta as _meta
+from airhockey_jax.benchmarks.record import write_json as _write_json
 from airhockey_jax.benchmarks.throughput import bench_agent, bench_mjx_env, bench_mujoco_rollout, bench_scaling
 from airhockey_jax.benchmarks.workload import PAPER_LANES, TRIALS, apply_overrides, paper_estimate_s
 from airhockey_jax.config import ConfigError

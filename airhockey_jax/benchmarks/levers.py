@@ -14,8 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from airhockey_jax.config import EnvConfig
-from airhockey_jax.env import AirHockeyEnv
-
+from airhockey_jax.task.env import AirHockeyEnv
 
 # (name, config overrides, extra XLA flags): each lever on top of the previous ones unless noted,
 # all on LEVER_BASE: MJX's JAX backend unless a variant names another (the default is "auto")

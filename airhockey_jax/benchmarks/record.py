@@ -40,6 +40,6 @@ def meta(args, **extra) -> dict:
 def write_json(path, header, rows) -> None:
     """The record as JSON (atomic), when a path is given."""
     if path:
-        from airhockey_jax.results import atomic_write
+        from airhockey_jax.running.rundir import atomic_write
 
         atomic_write(path, json.dumps({"meta": header, "rows": rows}, indent=1))

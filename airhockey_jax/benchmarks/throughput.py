@@ -13,7 +13,7 @@ import numpy as np
 
 from airhockey_jax.benchmarks.workload import LAUNCH, LAUNCH_SPEED_MPS, TRIALS, bench_run
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig
-from airhockey_jax.env import AirHockeyEnv, make_task
+from airhockey_jax.task.env import AirHockeyEnv, make_task
 
 
 def bench_mjx_env(lanes: int, n_steps: int, cfg: EnvConfig):
@@ -72,9 +72,8 @@ def bench_mujoco_rollout(lanes: int, n_steps: int, cfg: EnvConfig):
 def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     """Trainer throughput: lanes = seeds x trials_per_update of one condition, compiled with the
     sweep's XLA options for the platform (`runner.compiler_options`), so it times what a run runs."""
-    from airhockey_jax.runner import compiler_options
-    from airhockey_jax.train import conditions_pytree
-    from airhockey_jax.train import make_train
+    from airhockey_jax.running.runner import compiler_options
+    from airhockey_jax.train import conditions_pytree, make_train
 
     run = bench_run(lanes, n_updates, n_neurons, overrides)
     fns = make_train(run.train_config())
@@ -104,7 +103,7 @@ def bench_scaling(lanes_per_device: int, n_updates: int, n_neurons: int, overrid
     """The sweep's own sharded program (`runner.Runner`, lanes over a 1-D device mesh)
     on 1, 2, 4, ... of the visible devices with the same lanes per device; rows with agent
     steps/s per device and the scaling efficiency against one device."""
-    from airhockey_jax.runner import Runner
+    from airhockey_jax.running.runner import Runner
 
     counts, n = [], 1
     while n <= jax.device_count():

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from airhockey_jax.config import AgentConfig, ConditionConfig, ConfigError, EnvConfig, RunConfig
-from airhockey_jax.experiment import build_run_config, compose
+from airhockey_jax.running.experiment import build_run_config, compose
 
 # The benchmarks' launch: from (1.0, 0.45) m (robot frame) toward -y at 1.0-1.5 m/s; the
 # baselines without a reset distribution launch every lane at LAUNCH_SPEED_MPS inside that range.

@@ -5,13 +5,15 @@ interface (`backend.Backend`), chosen by name from `BACKENDS` (`EnvConfig.mjx_im
     state = backend.init(qpos, qvel)               # a PhysicsState at rest or moving
     state, qd_filt = backend.control_step(state, qd_filt, command)   # 20 substeps at 1 kHz
 
-A backend is registered here by name and module path only, so reading the names (config
-validation) imports no physics code; adding a backend is one entry in `BACKENDS`.
+A backend is registered here by name and module path only, so reading the names (a run's
+validation, `check_backend`) imports no physics code; adding a backend is one entry in `BACKENDS`.
 """
 
 from __future__ import annotations
 
 import importlib
+
+from airhockey_jax.config import ConfigError, EnvConfig
 
 # name -> "module:class" of its `backend.Backend` implementation
 BACKENDS = {
@@ -21,11 +23,23 @@ BACKENDS = {
 }
 
 
+def check_backend(cfg: EnvConfig) -> None:
+    """ConfigError unless `cfg.mjx_impl` names a registered backend that this machine can run
+    (Warp needs NVIDIA Warp installed)."""
+    if cfg.mjx_impl not in BACKENDS:
+        names = [repr(n) for n in BACKENDS]
+        raise ConfigError(f"mjx_impl must be {', '.join(names[:-1])} or {names[-1]}, got {cfg.mjx_impl!r}")
+    if cfg.mjx_impl == "warp":
+        from mujoco.mjx.warp import WARP_INSTALLED
+
+        if not WARP_INSTALLED:
+            raise ConfigError("mjx_impl=warp needs NVIDIA Warp: pip install warp-lang")
+
+
 def make_backend(cfg, mj_model, data0):
     """The registered backend for `cfg.mjx_impl` (an `EnvConfig` whose "auto" choices are made,
     `EnvConfig.resolve`) on the compiled model `mj_model`; `data0` is plain MuJoCo's data at the
     arm's start posture after `mj_forward` (its M(q) and bias forces start every episode)."""
-    if cfg.mjx_impl not in BACKENDS:
-        raise ValueError(f"no physics backend {cfg.mjx_impl!r}: resolve 'auto' first; registered: {sorted(BACKENDS)}")
+    check_backend(cfg)
     module, name = BACKENDS[cfg.mjx_impl].split(":")
     return getattr(importlib.import_module(module), name)(cfg, mj_model, data0)

@@ -17,8 +17,8 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from airhockey_jax import arm as arm_lib
 from airhockey_jax.config import EnvConfig
+from airhockey_jax.physics import arm as arm_lib
 
 
 @chex.dataclass

@@ -1,7 +1,7 @@
 # @package _global_
 # Both of the paper's experiments (conf/experiment/paper.yaml) with three readout rules side by
 # side, as lanes of one program: 8 conditions x 3 rules x 10 seeds = 240 lanes. Conditions are
-# named <condition>@<rule>; `python -m airhockey_jax.report RUN --experiment encoding_range
+# named <condition>@<rule>; `python -m airhockey_jax.analysis.report RUN --experiment encoding_range
 # --variant damped` reports one rule under the paper's condition names.
 #   eq1:             the paper's Eq. 1 as printed (the defaults)
 #   damped:          conf/experiment/paper_damped.yaml (mean-direction damping 0.98 at lr 5e-6)

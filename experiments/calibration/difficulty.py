@@ -33,8 +33,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from airhockey_jax.config import EnvConfig
-from airhockey_jax.env import AirHockeyEnv, rollout
-from airhockey_jax.experiment import build_run_config, compose
+from airhockey_jax.running.experiment import build_run_config, compose
+from airhockey_jax.task.env import AirHockeyEnv, rollout
 
 WAITS = np.arange(50)
 STRIKES = np.arange(1, 16, 2)  # k1: control steps of the first forward stroke

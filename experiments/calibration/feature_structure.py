@@ -11,11 +11,15 @@ and the share of the second moment sum_t |s(t)|^2 that varies over time (the res
 episode-constant part a linear readout sees as a bias).
 """
 
-import dataclasses, sys
-import jax, numpy as np
+import dataclasses
+import sys
+
+import jax
+import numpy as np
+
 from airhockey_jax.config import ConditionConfig, RunConfig
-from airhockey_jax.train import conditions_pytree
-from airhockey_jax.train import make_train
+from airhockey_jax.train import conditions_pytree, make_train
+
 run = RunConfig(n_seeds=1, n_episodes=2, chunk_episodes=2, conditions=(
     ConditionConfig(name="slow", x_m=1.0, y_m=0.45, speed_min_mps=0.7, speed_max_mps=0.9),
     ConditionConfig(name="lat", x_m=1.0, y_m=0.45, speed_min_mps=1.2, speed_max_mps=1.2)))

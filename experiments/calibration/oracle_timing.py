@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from airhockey_jax.config import EnvConfig, PrimitiveConfig
-from airhockey_jax.env import AirHockeyEnv, rollout
+from airhockey_jax.task.env import AirHockeyEnv, rollout
 
 SPEEDS_MPS = np.array([0.5, 0.7, 0.9, 1.0, 1.2, 1.5, 1.8, 2.0])
 WAITS = np.arange(0, 50)

@@ -1,6 +1,10 @@
-import jax, jax.numpy as jnp, numpy as np
+import jax
+import jax.numpy as jnp
+import numpy as np
+
 from airhockey_jax.config import EnvConfig, PrimitiveConfig
-from airhockey_jax.env import AirHockeyEnv, make_task, rollout
+from airhockey_jax.task.env import AirHockeyEnv, make_task, rollout
+
 for T in (0.85, 0.6, 0.4):
     cfg = EnvConfig(primitives=PrimitiveConfig(home_duration_s=T, forward_duration_s=T))
     env = AirHockeyEnv(cfg)

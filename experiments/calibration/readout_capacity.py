@@ -27,14 +27,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+from difficulty import WAITS, oracle, speed_grid, starts
 
 from airhockey_jax.agent.agent import Agent
+from airhockey_jax.analysis.saved import lane_of
 from airhockey_jax.config import ConfigError
-from airhockey_jax.env import AirHockeyEnv, rollout
-from airhockey_jax.experiment import build_run_config, compose
-from airhockey_jax.export import lane_of
-from airhockey_jax.runner import Runner
-from difficulty import WAITS, oracle, speed_grid, starts
+from airhockey_jax.running.experiment import build_run_config, compose
+from airhockey_jax.running.runner import Runner
+from airhockey_jax.task.env import AirHockeyEnv, rollout
 
 GRID_MPS = 0.02  # launch-speed grid of the fitted strokes
 L2 = 1e-3  # weight decay of the fit, per unit of mean loss
@@ -60,7 +60,7 @@ def first_window_middles(ok: np.ndarray) -> np.ndarray:
 
 def trained_weights(run_dir: str, names, variant, n_seeds: int) -> dict:
     """{condition: [weights (N, 2) per seed]} of a finished run's final state."""
-    from airhockey_jax.report import load_run
+    from airhockey_jax.analysis.saved import load_run
 
     run, _, _, state, _ = load_run(run_dir)
     if run.n_seeds != n_seeds:

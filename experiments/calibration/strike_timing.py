@@ -17,12 +17,11 @@ import argparse
 import jax
 import jax.numpy as jnp
 import numpy as np
-
-from airhockey_jax.config import ConfigError
-from airhockey_jax.env import AirHockeyEnv
-from airhockey_jax.export import lane_of
-from airhockey_jax.report import load_run
 from difficulty import WAITS, oracle, speed_grid, starts
+
+from airhockey_jax.analysis.saved import lane_of, load_run
+from airhockey_jax.config import ConfigError
+from airhockey_jax.task.env import AirHockeyEnv
 
 EARLY_STEPS = 15  # the control steps in which the slowest pucks' strokes must start
 SHOWN_STEPS = (0, 7, 14)

@@ -24,7 +24,7 @@ one() {  # primitive duration (s)
   cp $d/summary.json $d/config.yaml $o/ 2>/dev/null; gzip -c $d/episodes.csv > $o/episodes.csv.gz
   (cd $out && tar czf run_$t.tgz full_$t && rm -f full_$t/episodes.csv.gz)
   for e in encoding_range task_generalization; do for r in eq1 damped_warmup10; do
-    python -m airhockey_jax.report $d --experiment $e --variant $r --out $o/${e}_$r > $o/report_${e}_$r.log 2>&1 &
+    python -m airhockey_jax.analysis.report $d --experiment $e --variant $r --out $o/${e}_$r > $o/report_${e}_$r.log 2>&1 &
   done; done
   wait
   echo "reports $t $(date -u +%T)"

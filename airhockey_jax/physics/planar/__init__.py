@@ -40,8 +40,17 @@ What it computes, in MJX's order (`mujoco/mjx/_src/{smooth,constraint,solver,for
 """
 
 from airhockey_jax.physics.planar.model import ARM_BODIES, RIMS, PlanarModel
-from airhockey_jax.physics.planar.step import (STEP_IN, STEP_OUT, forward, kernel_step, pack_step_out, step, step_fields,
-                                               step_rows, unpack_step_out)
+from airhockey_jax.physics.planar.step import (
+                                               STEP_IN,
+                                               STEP_OUT,
+                                               forward,
+                                               kernel_step,
+                                               pack_step_out,
+                                               step,
+                                               step_fields,
+                                               step_rows,
+                                               unpack_step_out,
+)
 
 __all__ = ["ARM_BODIES", "RIMS", "PlanarModel", "STEP_IN", "STEP_OUT", "forward", "kernel_step", "pack_step_out", "step",
            "step_fields", "step_rows", "unpack_step_out"]

@@ -11,8 +11,8 @@ import jax
 import jax.numpy as jnp
 import mujoco
 
-from airhockey_jax import arm as arm_lib
 from airhockey_jax.config import EnvConfig
+from airhockey_jax.physics import arm as arm_lib
 from airhockey_jax.physics import planar
 from airhockey_jax.physics.backend import PhysicsState, SubstepLoop
 from airhockey_jax.physics.lanes import lanes_kernel

@@ -12,7 +12,6 @@ import jax.numpy as jnp
 import mujoco
 
 from airhockey_jax.physics.planar.algebra import ZERO, axpy, cho_solve, cholesky, dot, is_zero, matvec, mul, neg, total
-
 from airhockey_jax.physics.planar.model import PlanarModel
 
 

@@ -8,8 +8,8 @@ import functools
 
 import jax.numpy as jnp
 
-from airhockey_jax.physics.planar.algebra import ZERO, cho_solve, cholesky, neg, total
 from airhockey_jax.physics.lanes import lanes_kernel
+from airhockey_jax.physics.planar.algebra import ZERO, cho_solve, cholesky, neg, total
 from airhockey_jax.physics.planar.constraints import constraint_rows
 from airhockey_jax.physics.planar.dynamics import arm_bias, arm_frames, arm_mass_matrix, mass_matrix
 from airhockey_jax.physics.planar.model import PlanarModel

@@ -11,8 +11,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax import rundir
 from airhockey_jax.config import ConfigError, RunConfig, readout_of
+from airhockey_jax.running import rundir
 
 
 def empty_metrics(run: RunConfig, n_episodes: int | None = None) -> dict:

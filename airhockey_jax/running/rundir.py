@@ -23,15 +23,17 @@ from __future__ import annotations
 
 import dataclasses
 import fcntl
+import gzip
 import json
 import math
 import os
 import socket
 import sys
 import time
-from typing import Optional
+import typing
+from typing import Any, Optional
 
-from airhockey_jax.config import ConfigError, field_default
+from airhockey_jax.config import ConfigError, RunConfig
 
 LOCK, FINGERPRINT, COMPLETE, CHECKPOINTS = ".lock", "fingerprint.json", "COMPLETE", "checkpoints"
 # files a run writes: a directory holding any of them without a fingerprint is another run's
@@ -39,7 +41,8 @@ RESULT_FILES = ("episodes.csv", "summary.json", "config.yaml", "paper_comparison
 # the results every complete run holds (COMPLETE is written after them)
 COMPLETE_FILES = ("episodes.csv", "summary.json", "config.yaml")
 # keys of the run config that do not change results (chunking, evaluation count, devices, cache)
-NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir", "logger")
+NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir", "logger",
+               "mlp")
 
 
 def result_config(run_dict: dict) -> dict:
@@ -64,7 +67,7 @@ def flatten(d, prefix=""):
 
 def differing_keys(old: dict, new: dict) -> list:
     """['key (old -> new)', ...] for every leaf that differs between two config dicts. A leaf
-    that `old` lacks and `new` holds at the code's default (`config.field_default`) is the same:
+    that `old` lacks and `new` holds at the code's default (`field_default`) is the same:
     an option added after `old` was written defaults to the behaviour that wrote it."""
     a, b = flatten(old), flatten(new)
     same = lambda k: a.get(k, "<absent>") == b.get(k, "<absent>") or (k not in a and b[k] == field_default(k))
@@ -212,8 +215,6 @@ def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: in
 
 def begin(out_dir: str, fingerprint: dict) -> None:
     """Record the fingerprint (before the first result is written) and clear the COMPLETE marker."""
-    from airhockey_jax.results import atomic_write
-
     marker = os.path.join(out_dir, COMPLETE)
     if os.path.exists(marker):
         os.remove(marker)
@@ -222,6 +223,38 @@ def begin(out_dir: str, fingerprint: dict) -> None:
 
 def finish(out_dir: str, record: dict) -> None:
     """Write the COMPLETE marker: the last file of a finished run."""
-    from airhockey_jax.results import atomic_write
-
     atomic_write(os.path.join(out_dir, COMPLETE), json.dumps(record, indent=1))
+
+
+def atomic_write(path: str, text: str, compress: bool = False) -> None:
+    """Write via a temporary file and an atomic rename: a reader never sees half a file.
+    `compress`: gzip the text (the caller names the path `*.gz`)."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with (gzip.open(tmp, "wt", compresslevel=9) if compress else open(tmp, "w")) as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:  # a full disk or an interrupt leaves no half-written temporary behind
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+_NO_DEFAULT = object()
+
+
+def field_default(path: str, root: type = RunConfig) -> Any:
+    """The code's default of the config leaf at a flattened path such as `env.primitives.commit`
+    or `conditions[3].mismatch_cv` (a list entry by its element type's defaults), as `to_dict`
+    writes it (tuples as lists); `_NO_DEFAULT` where the path names no leaf of the defaults."""
+    obj: Any = root()
+    for part in path.split("."):
+        name = part.split("[")[0]
+        if not dataclasses.is_dataclass(obj) or name not in {f.name for f in dataclasses.fields(obj)}:
+            return _NO_DEFAULT
+        if "[" in part:  # an entry of a tuple of dataclasses
+            obj = typing.get_args(typing.get_type_hints(type(obj))[name])[0]()
+        else:
+            obj = getattr(obj, name)
+    plain = lambda x: [plain(v) for v in x] if isinstance(x, tuple) else x
+    return _NO_DEFAULT if dataclasses.is_dataclass(obj) else plain(obj)

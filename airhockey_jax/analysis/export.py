@@ -1,8 +1,8 @@
 """A trained agent as one file, and back.
 
-    python -m airhockey_jax.export RUN_DIR --condition NAME --seed I [--out FILE]
-    python -m airhockey_jax.export FILE --check          # replay its evaluation episodes
-    python -m airhockey_jax.export FILE --nir OUT.nir    # the network in NIR, and its LIF agreement
+    python -m airhockey_jax.analysis.export RUN_DIR --condition NAME --seed I [--out FILE]
+    python -m airhockey_jax.analysis.export FILE --check          # replay its evaluation episodes
+    python -m airhockey_jax.analysis.export FILE --nir OUT.nir    # the network in NIR, and its LIF agreement
 
 The agent file (`.npz`, arrays only, no pickles) holds everything one agent's decisions depend
 on: the run's config (JSON), the condition's name and parameters (puck start distribution,
@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from airhockey_jax.analysis.saved import lane_of, load_run, read_run
 from airhockey_jax.config import ConfigError
 
 FORMAT = "airhockey_jax.agent/1"
@@ -50,17 +51,6 @@ class ExportedAgent:
     eval_key: jnp.ndarray  # the run's evaluation key (typed key)
     evaluation: dict  # the run's evaluation of this lane: success, ret, length per episode
 
-
-def lane_of(run, condition: str | None, seed: int | None) -> tuple[int, str, int]:
-    """(lane, condition name, seed index) of a run's agent; a clear error for an unknown one."""
-    names = [c.name for c in run.conditions]
-    condition = names[0] if condition is None else condition
-    seed = 0 if seed is None else seed
-    if condition not in names:
-        raise ConfigError(f"the run has no condition {condition!r}; it has {names}")
-    if not 0 <= seed < run.n_seeds:
-        raise ConfigError(f"seed must be in 0..{run.n_seeds - 1} (the run's n_seeds is {run.n_seeds}), got {seed}")
-    return names.index(condition) * run.n_seeds + seed, condition, seed
 
 
 def _named_leaves(tree, prefix: str) -> dict:
@@ -88,8 +78,7 @@ def export_agent(run_dir: str, out: str | None = None, condition: str | None = N
                  compilation_cache: bool = False) -> str:
     """Write one agent of the finished run in run_dir (default file: RUN_DIR/agents/<condition>_seed<i>.npz);
     returns the path. The file is written atomically."""
-    from airhockey_jax.experiment import to_dict
-    from airhockey_jax.report import load_run, read_run
+    from airhockey_jax.running.experiment import to_dict
 
     run = read_run(run_dir)
     lane, name, seed = lane_of(run, condition, seed)  # before anything loads or compiles
@@ -112,9 +101,8 @@ def export_agent(run_dir: str, out: str | None = None, condition: str | None = N
 
 def load(path: str) -> ExportedAgent:
     """The agent of an agent file, its pytrees rebuilt against the shapes its config gives."""
-    from airhockey_jax.experiment import build_run_config
-    from airhockey_jax.train import conditions_pytree
-    from airhockey_jax.train import make_train
+    from airhockey_jax.running.experiment import build_run_config
+    from airhockey_jax.train import conditions_pytree, make_train
 
     if not os.path.isfile(path):
         raise ConfigError(f"{path}: no such agent file")
@@ -144,7 +132,7 @@ def evaluate(agent: ExportedAgent):
     """The run's evaluation episodes of this agent, with the sweep's evaluation program (one lane):
     (summary {success, ret, length} per episode, per-step trajectory (episodes, steps, ...):
     obs, qpos_arm, pi, p_forward, action, filtered, reward, valid, ...), host arrays."""
-    from airhockey_jax.runner import Runner
+    from airhockey_jax.running.runner import Runner
 
     runner = Runner(agent.run)
     one = lambda tree: jax.tree.map(lambda x: jnp.asarray(x)[None], tree)

@@ -3,8 +3,9 @@
 `compose(overrides)` resolves Hydra's tree (the dataclasses' defaults, stored in Hydra's
 ConfigStore, under `conf/config.yaml` and an experiment); `build_run_config(dict)` turns it into
 a `config.RunConfig` and raises `ConfigError` with the offending key for unknown keys, wrong
-types and bad values (puck starts, speed ranges, rule settings). Imports no physics: validating a
-config compiles and loads nothing.
+types and bad values (puck starts, speed ranges, rule settings). Of the physics it imports the
+backend registry's names and the table's geometry only: validating a config compiles and loads
+nothing.
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ from typing import Any, Dict, Tuple
 
 import jax
 
-from airhockey_jax import catalogue
-from airhockey_jax.catalogue import conf_dir, experiments
 from airhockey_jax.config import ConfigError, RunConfig
-from airhockey_jax.logger import LOGGERS
+from airhockey_jax.physics import check_backend
+from airhockey_jax.physics.geometry import check_puck_start
+from airhockey_jax.running import catalogue
+from airhockey_jax.running.catalogue import conf_dir, experiments
+from airhockey_jax.running.logger import LOGGERS
 
 
 def _convert(tp, value, path: str):
@@ -134,7 +137,7 @@ def _did_you_mean(key: str) -> str:
     """'; did you mean X?' for the run config's closest known key, or '' if none is close."""
     import difflib
 
-    from airhockey_jax.rundir import flatten
+    from airhockey_jax.running.rundir import flatten
 
     known = [k.split("[")[0] for k in flatten(to_dict(RunConfig()))]
     close = difflib.get_close_matches(key, sorted(set(known)), n=1, cutoff=0.8)
@@ -157,13 +160,22 @@ def expand_variants(run: RunConfig) -> RunConfig:
 
 def build_run_config(data: Dict[str, Any]) -> RunConfig:
     """The validated `RunConfig` of a resolved config tree (readout variants expanded, the
-    machine's "auto" physics choices resolved)."""
+    machine's "auto" physics choices resolved): its schema (`RunConfig.validate`), its physics
+    backend on this machine and each condition's puck start on the table, before anything is
+    written or compiled."""
     data = dict(data)
     data.pop("hydra", None)
     if isinstance(data.get("conditions"), (list, tuple)):  # declared names -> their fields
         data["conditions"] = catalogue.expand(list(data["conditions"]))
     run = expand_variants(from_dict(RunConfig, data))
     run.validate()
+    check_backend(run.env)
+    for c in run.conditions:
+        try:
+            check_puck_start(run.env.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps, c.y_window_m,
+                             c.speeds_mps)
+        except ConfigError as e:
+            raise ConfigError(f"condition {c.name!r}: {e}") from None
     if run.logger not in LOGGERS:
         raise ConfigError(f"logger must be one of {sorted(LOGGERS)}, got {run.logger!r}")
     if run.compilation_cache_dir:  # absolute, so a report run from elsewhere finds the run's cache

@@ -1,8 +1,8 @@
 """Figures of the model: the table's top view, the reservoir's activity, videos of an agent.
 
-    python -m airhockey_jax.viz table --out experiments/table/topview.png
-    python -m airhockey_jax.viz reservoir --out experiments/reservoir/activity.png
-    python -m airhockey_jax.viz video outputs/<run> --condition NAME --seed 0 --episodes 4 [--untrained]
+    python -m airhockey_jax.analysis.viz table --out experiments/table/topview.png
+    python -m airhockey_jax.analysis.viz reservoir --out experiments/reservoir/activity.png
+    python -m airhockey_jax.analysis.viz video outputs/<run> --condition NAME --seed 0 --episodes 4 [--untrained]
 
 `video` replays a finished run's own evaluation episodes of one agent (its checkpoint, its
 evaluation keys) and draws them from the recorded trajectory with matplotlib: a GIF, and an MP4
@@ -21,8 +21,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax.config import EnvConfig, table_bounds_robot
-from airhockey_jax.env import AirHockeyEnv, rollout
+from airhockey_jax.analysis.saved import lane_trajectory, read_run
+from airhockey_jax.config import EnvConfig
+from airhockey_jax.physics.geometry import table_bounds_robot
+from airhockey_jax.task.env import AirHockeyEnv, rollout
 
 
 def scripted_policy(lead_s: float):
@@ -52,7 +54,7 @@ def draw_table(ax, cfg: EnvConfig):
 
 def lateral_start(speed_mps: float):
     """(xy, vxy) of the declared lateral launch (conf/conditions.yaml) at `speed_mps`, robot frame."""
-    from airhockey_jax.catalogue import conditions
+    from airhockey_jax.running.catalogue import conditions
 
     c = conditions()["lateral_constant"]
     h = np.deg2rad(c["heading_deg"])
@@ -117,23 +119,6 @@ def reservoir_activity(path: str, lead_s: float, seed: int = 0):
     return stats
 
 
-def lane_trajectory(run_dir: str, condition=None, seed=None, untrained: bool = False, compilation_cache: bool = False,
-                    run=None):
-    """(run, condition name, seed index, evaluation summary, trajectory) of one lane of a finished
-    run: the run's own evaluation episodes (its keys), with the trained or the initial weights;
-    trajectory fields are (episodes, control steps, ...) host arrays; `run`: the run's
-    `report.read_run`, where the caller has it."""
-    from airhockey_jax.export import lane_of
-    from airhockey_jax.report import load_run, read_run
-
-    run = read_run(run_dir) if run is None else run
-    lane, name, seed = lane_of(run, condition, seed)  # before anything loads or compiles
-    run, runner, fresh, state, _ = load_run(run_dir, compilation_cache, run)
-    st = fresh if untrained else state
-    one = lambda tree: jax.tree.map(lambda x: x[lane:lane + 1], tree)
-    summ, traj = runner.evaluate_agents(one(st.weights), one(st.reservoir), one(runner.conditions), runner.eval_key)
-    return run, name, seed, jax.tree.map(lambda x: np.asarray(x)[0], summ), jax.tree.map(lambda x: np.asarray(x)[0], traj)
-
 
 def window_counts(filtered: np.ndarray, decay: float) -> np.ndarray:
     """Spike counts per control window (T, N) from the filtered counts s_t = decay s_{t-1} + n_t."""
@@ -151,7 +136,7 @@ def render_episodes(run, traj, episodes, title: str, raster_neurons: int = 64, d
     import matplotlib.patches as mp
     import matplotlib.pyplot as plt
 
-    from airhockey_jax import arm as arm_lib
+    from airhockey_jax.physics import arm as arm_lib
 
     cfg = run.env
     decay = float(np.exp(-1.0 / run.agent.readout.filter_frames))
@@ -213,7 +198,6 @@ def write_video(run_dir: str, out: str | None = None, condition=None, seed=None,
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
     if fps <= 0:
         raise ConfigError(f"fps must be positive, got {fps}")
-    from airhockey_jax.report import read_run
 
     run = read_run(run_dir)
     if episodes > run.eval_episodes:  # before anything loads or compiles

@@ -1,8 +1,8 @@
 """Reproduction report of one experiment from a finished run.
 
-    python -m airhockey_jax.report RUN_DIR --experiment task_generalization --out experiments/task_generalization
+    python -m airhockey_jax.analysis.report RUN_DIR --experiment task_generalization --out experiments/task_generalization
 
-    python -m airhockey_jax.report RUN_DIR --experiment encoding_range --variant damped --out ...
+    python -m airhockey_jax.analysis.report RUN_DIR --experiment encoding_range --variant damped --out ...
 
 RUN_DIR is a sweep's output directory (its `config.yaml` and last checkpoint); the experiment's
 conditions are those of `conf/experiment/<experiment>.yaml`, looked up by name in the run (the
@@ -20,16 +20,16 @@ import argparse
 import dataclasses
 import json
 import os
-import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax import catalogue, results, rundir
+from airhockey_jax.analysis import results
+from airhockey_jax.analysis.saved import load_run
 from airhockey_jax.config import ConfigError, readout_of
-from airhockey_jax.experiment import build_run_config, compose, to_dict
-
+from airhockey_jax.running import catalogue, rundir
+from airhockey_jax.running.experiment import compose, to_dict
 
 
 def experiment_conditions(name: str) -> list:
@@ -38,41 +38,11 @@ def experiment_conditions(name: str) -> list:
     return [c["name"] for c in catalogue.expand(list(data["conditions"]))]
 
 
-def read_run(run_dir: str):
-    """The RunConfig of the run in run_dir, from its fingerprint (`rundir.run_config`), without
-    compiling anything: for checking an analysis command's arguments before the run loads."""
-    return build_run_config(rundir.run_config(run_dir, warn=lambda line: print(line, file=sys.stderr)))
-
-
-def load_run(run_dir: str, compilation_cache: bool = False, run=None):
-    """(RunConfig, Runner, initial and final TrainState of every lane, metrics (C, S, E)) of a
-    finished run; `compilation_cache`: use the run's persistent compilation cache (CLI only);
-    `run`: its `read_run`, where the caller has it."""
-    import orbax.checkpoint as ocp
-
-    from airhockey_jax.checkpoint import restore_checkpoint
-    from airhockey_jax.runner import Runner
-    from airhockey_jax.sweep import use_compilation_cache
-
-    run = read_run(run_dir) if run is None else run
-    steps = rundir.checkpoint_steps(run_dir)
-    if not steps or steps[0] != run.n_episodes:
-        done = f"{steps[0]} of {run.n_episodes} episodes" if steps else f"none of {run.n_episodes} episodes"
-        raise ConfigError(f"{run_dir}: the run has not finished ({done} checkpointed); rerun its sweep command "
-                          "to finish it, then report")
-    if compilation_cache:
-        use_compilation_cache(run)
-    runner = Runner(run)
-    fresh = runner.init(runner.keys, runner.conditions)
-    manager = ocp.CheckpointManager(os.path.abspath(os.path.join(run_dir, rundir.CHECKPOINTS)))
-    state, metrics, _ = restore_checkpoint(manager, steps[0], fresh, run)
-    return run, runner, fresh, state, metrics
-
 
 def speed_profile(runner, st, cond, n_episodes: int, key):
     """Success after training by initial puck speed, sampled and greedy policy, per lane of the
     lane-stacked state `st` and conditions `cond`."""
-    from airhockey_jax.env import AirHockeyEnv
+    from airhockey_jax.task.env import AirHockeyEnv
 
     fns, env = runner.fns, AirHockeyEnv(runner.run.env)
 
@@ -110,8 +80,8 @@ def write_speed_profile(names, seeds, profile, bins_mps, out_dir):
                 lines.append(f"| | {lo:.1f}-{hi:.1f} | {int(m.sum())} | {100 * s_succ[m].mean():.1f} % | "
                              f"{100 * g_succ[m].mean():.1f} % |")
         rows.append(row)
-    results.atomic_write(os.path.join(out_dir, "speed_profile.json"), json.dumps(rows, indent=1))
-    results.atomic_write(os.path.join(out_dir, "speed_profile.md"), "\n".join(lines) + "\n")
+    rundir.atomic_write(os.path.join(out_dir, "speed_profile.json"), json.dumps(rows, indent=1))
+    rundir.atomic_write(os.path.join(out_dir, "speed_profile.md"), "\n".join(lines) + "\n")
     return "\n".join(lines)
 
 
@@ -122,7 +92,7 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
     `variant`: the run's readout variant to report; its conditions `<name>@<variant>` are
     reported under their plain names (so the paper's figures line up with them).
     `compilation_cache`: use the run's persistent compilation cache (a process-wide JAX setting)."""
-    from airhockey_jax.runner import layout
+    from airhockey_jax.running.runner import layout
 
     if profile_episodes < 1:
         raise ConfigError(f"profile_episodes must be >= 1, got {profile_episodes}")

@@ -14,8 +14,8 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from airhockey_jax import arm as arm_lib
 from airhockey_jax.config import ArmConfig, PrimitiveConfig
+from airhockey_jax.physics import arm as arm_lib
 
 
 @chex.dataclass

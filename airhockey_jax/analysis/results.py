@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import csv
-import gzip
 import io
 import json
 import os
-from typing import NamedTuple
 
 import numpy as np
 
-from airhockey_jax.catalogue import paper_targets
+from airhockey_jax.running.catalogue import paper_targets
+from airhockey_jax.running.rundir import atomic_write
+from airhockey_jax.running.runner import Layout
 
 SMOOTH_EPISODES = 30  # paper: 30-episode moving average
 FINAL_EPISODES = 100  # final success rate over the last 100 episodes
@@ -141,19 +141,6 @@ def episodes_csv(names, metrics) -> str:
     return buf.getvalue()
 
 
-def atomic_write(path: str, text: str, compress: bool = False) -> None:
-    """Write via a temporary file and an atomic rename: a reader never sees half a file.
-    `compress`: gzip the text (the caller names the path `*.gz`)."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with (gzip.open(tmp, "wt", compresslevel=9) if compress else open(tmp, "w")) as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:  # a full disk or an interrupt leaves no half-written temporary behind
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
 
 def plot_learning_curves(names, panels, success, path):
     """Fig. 2c: mean and inter-quartile band over seeds of the smoothed success, a panel each."""
@@ -213,19 +200,6 @@ def plot_policy(names, before, after, dt_s, path):
     plt.close(fig)
     os.replace(tmp, path)
 
-
-class Layout(NamedTuple):
-    """What a run's tables and figures name and read: the run, its conditions (lane-major order)
-    and their Fig. 2c panels, and the task's control step and contact distance."""
-
-    name: str
-    n_seeds: int
-    n_episodes: int
-    n_neurons: int
-    conditions: tuple  # names
-    panels: tuple  # a Fig. 2c panel per condition
-    control_dt_s: float
-    contact_distance_m: float
 
 
 def write_all(layout: Layout, out_dir, metrics, before, after, wall_s, write=True, gzip_episodes=False,

@@ -10,10 +10,10 @@ returns. Eq. 1's estimator with the reservoir's features replaced by an MLP on t
 REINFORCE with the discounted reward to go and a baseline. The environment, conditions, seeds,
 update schedule (two trials per update) and statistics are the sweep's.
 
-    python -m airhockey_jax.mlp_baseline +experiment=fidelity_screen mlp.learning_rate=1e-3 hydra.run.dir=DIR
+    python -m airhockey_jax.baselines.mlp +experiment=fidelity_screen mlp.learning_rate=1e-3 hydra.run.dir=DIR
 
 takes the sweep's overrides (the run's conditions, seeds, episodes, env) and `mlp.*`
-(`config.MlpBaselineConfig`; default directory outputs/<name>_mlp); it runs all lanes (conditions x seeds) as one program, without
+(`RunConfig.mlp`, a `config.MlpBaselineConfig`; default directory outputs/<name>_mlp); it runs all lanes (conditions x seeds) as one program, without
 chunks or checkpoints, and writes `summary.json`, `episodes.csv` and `fig2c_learning_curves.png`.
 """
 
@@ -33,10 +33,18 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from airhockey_jax import results
+from airhockey_jax.analysis import results
 from airhockey_jax.config import ConfigError, EnvConfig, MlpBaselineConfig, ReadoutConfig, RunConfig
-from airhockey_jax.env import AirHockeyEnv
-from airhockey_jax.runner import PhysicsError, compiler_options, layout, seed_keys
+from airhockey_jax.running import rundir
+from airhockey_jax.running.runner import (
+    PhysicsError,
+    compiler_options,
+    layout,
+    quiet_libraries,
+    seed_keys,
+    use_compilation_cache,
+)
+from airhockey_jax.task.env import AirHockeyEnv
 from airhockey_jax.train import Condition, Tally, conditions_pytree
 
 N_ACTIONS = 2
@@ -139,9 +147,11 @@ def decision_flops(cfg: MlpBaselineConfig) -> int:
     return sum(2 * a * b for a, b in zip(sizes[:-1], sizes[1:]))
 
 
-def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> dict:
-    """Every condition x seed of `run_cfg` as one program; writes the run's tables and figure."""
+def run(run_cfg: RunConfig, out_dir: str, log=print) -> dict:
+    """Every condition x seed of `run_cfg` as one program, the learner `run_cfg.mlp`; writes the
+    run's tables and figure."""
     t0 = time.perf_counter()
+    cfg = run_cfg.mlp
     fns = make_train(run_cfg.env, cfg, run_cfg.agent.readout, run_cfg.n_episodes)
     conds = conditions_pytree(run_cfg)
     keys = seed_keys(run_cfg)  # the sweep's reservoir-seed keys, one per seed
@@ -160,9 +170,9 @@ def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> 
                "physics": run_cfg.env.mjx_impl, "mlp": dataclasses.asdict(cfg), "decision_flops": decision_flops(cfg),
                "conditions": results.summarize(names, grid["success"]), "wall_s": time.perf_counter() - t0}
     os.makedirs(out_dir, exist_ok=True)
-    results.atomic_write(os.path.join(out_dir, "episodes.csv"), results.episodes_csv(names, grid))
+    rundir.atomic_write(os.path.join(out_dir, "episodes.csv"), results.episodes_csv(names, grid))
     results.plot_learning_curves(names, list(layout(run_cfg).panels), grid["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
-    results.atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
+    rundir.atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
     for name, c in summary["conditions"].items():
         log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"
             f"{c['final_success_iqr'][1]:.2f}), episodes to 90 % {c['episodes_to_90pct']}")
@@ -170,16 +180,13 @@ def run(run_cfg: RunConfig, cfg: MlpBaselineConfig, out_dir: str, log=print) -> 
 
 
 def main(argv=None) -> None:
-    from airhockey_jax.experiment import build_run_config, compose, from_dict
-    from airhockey_jax.sweep import quiet_libraries, use_compilation_cache
+    from airhockey_jax.running.experiment import build_run_config, compose
 
     argv = sys.argv[1:] if argv is None else argv
-    mlp = [a for a in argv if a.startswith("mlp.")]
     try:
-        cfg = from_dict(MlpBaselineConfig, _parse(mlp), "mlp")
-        cfg.validate()
-        tree, out_dir = compose([a for a in argv if not a.startswith("mlp.")])
+        tree, out_dir = compose(argv)
         run_cfg = build_run_config(tree)
+        cfg = run_cfg.mlp
         if not any(a.startswith("hydra.run.dir=") for a in argv):
             out_dir += "_mlp"  # beside, never into, the sweep's own directory of the same name
     except ConfigError as e:
@@ -190,23 +197,10 @@ def main(argv=None) -> None:
     print(f"mlp baseline: {len(run_cfg.conditions)} condition(s) x {run_cfg.n_seeds} seed(s) x {run_cfg.n_episodes} "
           f"episodes, hidden {list(cfg.hidden)}, {run_cfg.env.mjx_impl} physics; writing to {out_dir}", flush=True)
     try:
-        run(run_cfg, cfg, out_dir)
+        run(run_cfg, out_dir)
     except (ConfigError, PhysicsError) as e:  # a blow-up names its lane and episode, and writes no result
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-
-
-def _parse(overrides) -> dict:
-    """`mlp.KEY=VALUE` overrides -> {KEY: value}, values read by Hydra's override grammar (the
-    sweep's: 1e-3, 64, true, [64, 64])."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import HydraException
-
-    try:
-        parsed = OverridesParser.create().parse_overrides(list(overrides))
-    except HydraException as e:
-        raise ConfigError(" ".join(str(e).split())) from None
-    return {o.key_or_group[len("mlp."):]: o.value() for o in parsed}
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ steps, and throughput (episodes and control steps per second). The step is episo
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -73,10 +74,8 @@ class WandbLogger(NullLogger):
             import wandb
         except ImportError:
             raise ConfigError("logger=wandb needs wandb: pip install -e '.[wandb]'") from None
-        from airhockey_jax.experiment import to_dict
-
         self.run = wandb.init(project=os.environ.get("WANDB_PROJECT", "airhockey_jax"), name=run.name,
-                              dir=out_dir, config=to_dict(run))
+                              dir=out_dir, config=dataclasses.asdict(run))
 
     def scalars(self, step: int, values: dict) -> None:
         self.run.log(values, step=step)

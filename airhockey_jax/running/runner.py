@@ -5,6 +5,7 @@ one lane axis (lane c * n_seeds + s), vmapped once and, with several devices, sh
 from __future__ import annotations
 
 import functools
+import logging
 import os
 from typing import Callable, NamedTuple
 
@@ -15,9 +16,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from airhockey_jax.config import ConfigError, RunConfig, TrainConfig
-from airhockey_jax.results import Layout
 from airhockey_jax.train import TrainFns, conditions_pytree, make_train
-
 
 # the per-step fields of the evaluation that the figures read, and those a replay may ask for
 EVAL_FIELDS = ("p_forward", "distance_m", "valid", "action", "success")
@@ -145,6 +144,20 @@ class Runner:
         return jax.tree.map(lambda x: np.asarray(x).reshape(C, S, *np.shape(x)[1:]), _fetch(tree))
 
 
+class Layout(NamedTuple):
+    """What a run's tables and figures name and read: the run, its conditions (lane-major order)
+    and their Fig. 2c panels, and the task's control step and contact distance."""
+
+    name: str
+    n_seeds: int
+    n_episodes: int
+    n_neurons: int
+    conditions: tuple  # names
+    panels: tuple  # a Fig. 2c panel per condition
+    control_dt_s: float
+    contact_distance_m: float
+
+
 def layout(run: RunConfig) -> Layout:
     """The names, panels and task constants the run's tables and figures read (`results`)."""
     return Layout(name=run.name, n_seeds=run.n_seeds, n_episodes=run.n_episodes, n_neurons=run.agent.reservoir.n_neurons,
@@ -200,3 +213,19 @@ def check_memory(run: RunConfig) -> None:
                           f"{need / 2**30:.1f} GiB per device, more than {MEMORY_SHARE:.0%} of its "
                           f"{have / 2**30:.1f} GiB (the rest is for XLA's temporaries, the compiler and the "
                           "process); run fewer seeds or conditions, or spread them over more devices")
+
+
+def use_compilation_cache(run: RunConfig) -> None:
+    """Turn on JAX's persistent compilation cache at `run.compilation_cache_dir` (None: leave it
+    off), so a rerun or a run of the same shapes skips compiling. A process-wide JAX setting:
+    only the command-line entry points call it."""
+    if run.compilation_cache_dir:
+        jax.config.update("jax_compilation_cache_dir", os.path.abspath(os.path.expanduser(run.compilation_cache_dir)))
+
+
+def quiet_libraries() -> None:
+    """Silence the libraries' start-up chatter (JAX's platform probes, orbax's per-save lines)."""
+    for name in ("absl", "jax._src.xla_bridge", "jax._src.compiler", "orbax"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+    os.environ.setdefault("GRPC_VERBOSITY", "ERROR")

@@ -28,12 +28,13 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from airhockey_jax import arm as arm_lib
-from airhockey_jax import primitives
-from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig, check_puck_start, table_bounds_robot
+from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig
+from airhockey_jax.physics import arm as arm_lib
 from airhockey_jax.physics import make_backend
 from airhockey_jax.physics.backend import PhysicsState
+from airhockey_jax.physics.geometry import check_puck_start, table_bounds_robot
 from airhockey_jax.physics.table import make_model
+from airhockey_jax.task import primitives
 
 
 @chex.dataclass
