@@ -6,8 +6,12 @@
 
 One *update* runs `trials_per_update` episodes side by side with the same readout weights
 (paper: update every two trials), sums their e-prop gradients and applies them through optax.
-Each control step is encoder -> 20 ms reservoir -> readout -> sampled action -> 20 physics
-substeps (`step` below). Two schedules run the same steps with the same keys:
+Each control step is the task's episode loop (`task.env.loop_step`) with this agent as its
+learner: act = encoder -> 20 ms reservoir -> readout -> sampled action, then 20 physics
+substeps, then learn = Eq. 1's sums (`readout.accumulate`) and the trial's `Tally`. A trial's
+carry is a `Trial` (the task's `Episode`, the agent's `Learner`); each step yields a
+`task.env.Transition` and the agent's `Decision`. Two schedules run the same steps with the
+same keys:
 
 * fixed (`auto_reset=False`): each update is a `lax.scan` over the time limit; steps after an
   episode ended are frozen and masked, so every update costs `max_steps` control steps.
@@ -36,7 +40,8 @@ from airhockey_jax.agent import reservoir as res
 from airhockey_jax.agent import sensor as sensor_lib
 from airhockey_jax.agent.agent import Agent, AgentState
 from airhockey_jax.config import RunConfig, TrainConfig, readout_of
-from airhockey_jax.task.env import AirHockeyEnv, EnvState, TaskParams, make_task
+from airhockey_jax.task.env import AirHockeyEnv, Episode, TaskParams, Transition, loop_step, make_task
+from airhockey_jax.tree import tree_where
 
 
 @chex.dataclass
@@ -94,30 +99,45 @@ class Tally:
         return Tally(success=jnp.zeros((), bool), ret=jnp.zeros(()), length=jnp.zeros((), jnp.int32),
                      nan_step=jnp.full((), -1, jnp.int32), p_forward_sum=jnp.zeros(()))
 
-    def count(self, t, live, reward, info, p_forward) -> "Tally":
-        """The summary after control step t; `live`: the trial had not ended before it; `reward`
-        already zero once it has; `info`: the env's step info (success, finite)."""
-        first_bad = live & ~info["finite"] & (self.nan_step < 0)
-        return Tally(success=self.success | (info["success"] & live), ret=self.ret + reward,
-                     length=self.length + live.astype(jnp.int32),
+    def count(self, t, tr: Transition, p_forward) -> "Tally":
+        """The summary after control step t, from its transition (masked once the trial ended)
+        and the policy's P(forward)."""
+        first_bad = tr.valid & ~tr.finite & (self.nan_step < 0)
+        return Tally(success=self.success | tr.success, ret=self.ret + tr.reward,
+                     length=self.length + tr.valid.astype(jnp.int32),
                      nan_step=jnp.where(first_bad, jnp.asarray(t, jnp.int32), self.nan_step),
-                     p_forward_sum=self.p_forward_sum + jnp.where(live, p_forward, 0.0))
+                     p_forward_sum=self.p_forward_sum + jnp.where(tr.valid, p_forward, 0.0))
+
+
+@chex.dataclass
+class Learner:
+    """The agent's side of a trial's loop carry (the task's side is a `task.env.Episode`)."""
+
+    history: jnp.ndarray  # (max_delay + 1, 6) the sensor's last observations (agent/sensor.py)
+    agent: AgentState
+    rule: ro.RuleState  # Eq. 1's sums so far
+    tally: Tally
+
+
+@chex.dataclass
+class Decision:
+    """The agent's side of one control step: what it saw and its policy."""
+
+    seen: jnp.ndarray  # (6,) the observation the agent acted on (after the sensor model)
+    pi: jnp.ndarray  # (2,) the softmax policy
+    filtered: jnp.ndarray  # (N,) the filtered spike counts s the readout read
+
+    @property
+    def p_forward(self) -> jnp.ndarray:
+        return self.pi[..., 1]
 
 
 @chex.dataclass
 class Trial:
     """The carry of one trial from control step to control step."""
 
-    env: EnvState
-    obs: jnp.ndarray  # (6,) the table's observation after the last step
-    history: jnp.ndarray  # (max_delay + 1, 6) the sensor's last observations (agent/sensor.py)
-    agent: AgentState
-    trace: jnp.ndarray  # (N, 2) eligibility trace, sum_t' gamma^(t - t') e^t'
-    grad: jnp.ndarray  # (N, 2) Eq. 1's G so far, sum_t r^t trace^t
-    e_sum: jnp.ndarray  # (N, 2) sum_t e^t (the reward baseline's term)
-    s_sum: jnp.ndarray  # (N,) sum_t s^t (the mean-direction damping's direction)
-    ended: jnp.ndarray  # bool
-    tally: Tally
+    episode: Episode
+    learner: Learner
 
 
 @chex.dataclass
@@ -134,7 +154,7 @@ class TrainFns(NamedTuple):
     init: Callable  # (key, condition) -> TrainState
     run: Callable  # (state, condition, n_updates) -> (state, metrics)   [n_updates static]
     train: Callable  # (key, condition) -> (state, metrics)   all cfg.n_updates
-    episode: Callable  # (weights, reservoir, condition, key, greedy=False) -> (summary, (G, sum_t e^t, sum_t s^t), trajectory)
+    episode: Callable  # (weights, reservoir, condition, key, greedy=False) -> (Tally, RuleState, (Transition, Decision))
 
 
 def vary_with(tree, ref):
@@ -167,68 +187,63 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         Pre-roll window i draws its noise from step key n_steps + i, a key no control step uses."""
         k_reset, k_steps = jax.random.split(key)
         obs, env_state = env.reset(k_reset, condition.task)
-        zeros_w = jnp.zeros_like(weights)
-        tally = Tally.start()
         window_keys = [jax.random.fold_in(k_steps, n_steps + i) for i in range(rcfg.preroll_windows)]
-        carry = Trial(env=env_state, obs=obs, history=sensor_lib.reset(obs, cfg.sensor),
-                      agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
-                      trace=zeros_w, grad=zeros_w, e_sum=zeros_w, s_sum=jnp.zeros(rcfg.n_neurons),
-                      ended=jnp.zeros((), bool), tally=tally)
+        learner = Learner(history=sensor_lib.reset(obs, cfg.sensor),
+                          agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
+                          rule=ro.RuleState.start(weights), tally=Tally.start())
+        carry = Trial(episode=Episode(env=env_state, obs=obs, ended=jnp.zeros((), bool)), learner=learner)
         return vary_with(carry, jax.random.key_data(k_steps)[0]), k_steps
 
-    def step(c: Trial, t, k_steps, weights, reservoir: res.ReservoirParams, condition: Condition, greedy=False):
-        """Control step t of a trial: (carry, per-step outputs); frozen once the trial ended."""
-        k_step = jax.random.fold_in(k_steps, t)
-        history, seen = c.history, c.obs
-        if cfg.sensor.enabled:  # static: a run without noisy or delayed conditions has no sensor model
-            history, seen = sensor_lib.observe(c.history, c.obs, condition.sensor, jax.random.fold_in(k_step, 1), cfg.sensor)
-        agent_state, pi, action = agent.act(c.agent, seen, weights, reservoir, condition.encoder, k_step, greedy)
-        s = agent_state.filtered
-        obs2, env2, reward, done, info = env.step(c.env, action, condition.task)
-        live = ~c.ended
-        e = jnp.where(live, ro.eligibility(pi, action, s), 0.0)
-        trace = jnp.where(live, ocfg.gamma * c.trace + e, c.trace)
-        reward = jnp.where(live, reward, 0.0)
-        keep = lambda new, old: jnp.where(live, new, old)
-        tally = c.tally.count(t, live, reward, info, pi[1])
-        new = Trial(env=jax.tree.map(keep, env2, c.env), obs=keep(obs2, c.obs), history=keep(history, c.history),
-                    agent=agent_state,
-                    trace=trace, grad=c.grad + reward * trace, e_sum=c.e_sum + e,
-                    s_sum=c.s_sum + jnp.where(live, s, 0.0), ended=c.ended | done, tally=tally)
-        out = dict(reward=reward, valid=live, success=info["success"] & live, p_forward=pi[1], pi=pi, filtered=s,
-                   action=action, distance_m=info["distance_m"], finite=info["finite"] | ~live,
-                   obs=obs2, seen=seen, qpos_arm=env2.physics.qpos[:3])
-        return new, out
+    def loop_body(k_steps, weights, reservoir: res.ReservoirParams, condition: Condition, greedy=False):
+        """The episode loop's body (`task.env.loop_step`) for this agent: act = sensor, encoder,
+        reservoir window, readout and sampled action; learn = Eq. 1's sums and the trial's tally."""
+
+        def act(lr: Learner, ep: Episode, t):
+            k_step = jax.random.fold_in(k_steps, t)
+            history, seen = lr.history, ep.obs
+            if cfg.sensor.enabled:  # static: a run without noisy or delayed conditions has no sensor model
+                history, seen = sensor_lib.observe(lr.history, ep.obs, condition.sensor, jax.random.fold_in(k_step, 1),
+                                                   cfg.sensor)
+                history = jnp.where(ep.ended, lr.history, history)
+            agent_state, pi, action = agent.act(lr.agent, seen, weights, reservoir, condition.encoder, k_step, greedy)
+            return lr.replace(history=history, agent=agent_state), action, Decision(seen=seen, pi=pi,
+                                                                                  filtered=agent_state.filtered)
+
+        def learn(lr: Learner, tr: Transition, d: Decision, t):
+            rule = ro.accumulate(lr.rule, d.pi, tr.action, d.filtered, tr.reward, tr.valid, ocfg.gamma)
+            return lr.replace(rule=rule, tally=lr.tally.count(t, tr, d.p_forward))
+
+        body = loop_step(env, act, learn, condition.task)
+
+        def trial_step(c: Trial, t):
+            (ep, lr), out = body((c.episode, c.learner), t)
+            return Trial(episode=ep, learner=lr), out
+
+        return trial_step
 
     def episode(weights, reservoir: res.ReservoirParams, condition: Condition, key, greedy: bool = False):
-        """One trial with fixed weights: (summary, (e-prop gradient G, sum_t e^t, sum_t s^t), trajectory);
-        `greedy` (a bool, may be traced) takes the most probable action at every step instead of sampling."""
+        """One trial with fixed weights: (summary, Eq. 1's sums, (transitions, decisions) stacked
+        over steps); `greedy` (a bool, may be traced) takes the most probable action at every step
+        instead of sampling."""
         carry0, k_steps = trial_start(key, condition, weights, reservoir)
-        body = lambda c, t: step(c, t, k_steps, weights, reservoir, condition, greedy)
-        last, traj = jax.lax.scan(body, carry0, jnp.arange(n_steps))
-        return last.tally, (last.grad, last.e_sum, last.s_sum), traj
+        last, traj = jax.lax.scan(loop_body(k_steps, weights, reservoir, condition, greedy), carry0, jnp.arange(n_steps))
+        return last.learner.tally, last.learner.rule, traj
 
     def trial_keys(state: TrainState):
         key, k_ep = jax.random.split(state.key)
         return key, jax.random.split(k_ep, ocfg.trials_per_update)
 
-    def apply_grads(state: TrainState, grads, returns, key, rule: ro.RuleParams) -> TrainState:
-        """Eq. 1 summed over the update's trials; grads = (G, sum_t e^t, sum_t s^t) stacked over
-        trials. The optional departures (baseline, mean-direction damping, warm-up) are off by
-        default; off, they leave G unchanged exactly (b = 0, c = 0, step alpha)."""
-        G, e_sum, s_sum = grads
-        G = ro.with_baseline(G, e_sum, jnp.where(rule.baseline_rate > 0, state.baseline, 0.0)).sum(0)
-        G = ro.damp_mean_direction(G, s_sum.sum(0), rule.mean_direction_damping)
-        baseline = state.baseline + rule.baseline_rate * (returns.mean() - state.baseline)
-        direction, opt_state = optimizer.update(G, state.opt_state, state.weights)
-        updates = jax.tree.map(lambda d: d * ro.step_size(rule, state.updates_done), direction)
-        return state.replace(weights=optax.apply_updates(state.weights, updates), opt_state=opt_state, key=key,
-                             updates_done=state.updates_done + 1, baseline=baseline)
+    def apply_grads(state: TrainState, acc: ro.RuleState, returns, key, rule: ro.RuleParams) -> TrainState:
+        """Eq. 1 over the update's trials (`readout.apply`; `acc` stacked over trials)."""
+        weights, opt_state, baseline = ro.apply(optimizer, rule, acc, returns, state.weights, state.opt_state,
+                                                state.baseline, state.updates_done)
+        return state.replace(weights=weights, opt_state=opt_state, key=key, updates_done=state.updates_done + 1,
+                             baseline=baseline)
 
     def update(state: TrainState, condition: Condition):
         key, keys = trial_keys(state)
-        summary, grads, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
-        return apply_grads(state, grads, summary.ret, key, condition.rule), summary
+        summary, acc, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
+        return apply_grads(state, acc, summary.ret, key, condition.rule), summary
 
     def run_fixed(state: TrainState, condition: Condition, n_updates: int):
         return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
@@ -248,17 +263,16 @@ def make_train(cfg: TrainConfig) -> TrainFns:
 
         def body(carry):
             st, pair, metrics, i = carry
-            trials, _ = jax.vmap(step, (0, 0, 0, None, None, None))(
-                pair.trials, pair.t, pair.k_steps, st.weights, st.reservoir, condition)
+            trials, _ = jax.vmap(lambda c, t, k: loop_body(k, st.weights, st.reservoir, condition)(c, t))(
+                pair.trials, pair.t, pair.k_steps)
             pair = pair.replace(trials=trials, t=pair.t + 1)
-            both = trials.ended.all()
+            both = trials.episode.ended.all()
             # the update and the next pair are computed every step and kept only where both ended
-            grads = (trials.grad, trials.e_sum, trials.s_sum)
-            st2 = apply_grads(st, grads, trials.tally.ret, pair.key, condition.rule)
-            metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, trials.tally)
-            sel = lambda a, b: jax.tree.map(lambda x, y: jnp.where(both, x, y), a, b)
-            st = sel(st2, st)
-            return st, sel(new_pair(st2), pair), sel(metrics2, metrics), i + both.astype(jnp.int32)
+            tally = trials.learner.tally
+            st2 = apply_grads(st, trials.learner.rule, tally.ret, pair.key, condition.rule)
+            metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, tally)
+            st = tree_where(both, st2, st)
+            return st, tree_where(both, new_pair(st2), pair), tree_where(both, metrics2, metrics), i + both.astype(jnp.int32)
 
         carry = vary_with((state, new_pair(state), metrics0, jnp.zeros((), jnp.int32)),
                           jax.random.key_data(state.key)[0])

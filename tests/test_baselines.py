@@ -20,8 +20,8 @@ def test_mlp_gradient_is_reinforce_with_the_discounted_reward_to_go():
     fns = mlp_baseline.make_train(run.env, MlpBaselineConfig(hidden=(8,)), run.agent.readout, run.n_episodes)
     cond = _cond(conditions_pytree(run), 1)
     params = fns.init(jax.random.key(0)).params
-    tally, (G, g_sum), traj = jax.jit(fns.episode)(params, cond, jax.random.key(1))
-    x, a, r, valid = (np.asarray(traj[k], np.float64) for k in ("x", "action", "reward", "valid"))
+    tally, (G, g_sum), (tr, d) = jax.jit(fns.episode)(params, cond, jax.random.key(1))
+    x, a, r, valid = (np.asarray(v, np.float64) for v in (d.x, tr.action, tr.reward, tr.valid))
     assert valid.all() and (np.abs(x) <= 1).all() and 0 < a.mean() < 1  # both actions taken
     gamma = run.agent.readout.gamma
     to_go = np.array([sum(gamma ** (t - k) * r[t] for t in range(k, len(r))) for k in range(len(r))])

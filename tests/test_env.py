@@ -11,7 +11,7 @@ from airhockey_jax.analysis.viz import scripted_policy
 from airhockey_jax.config import ConfigError, EnvConfig
 from airhockey_jax.physics import arm as arm_lib
 from airhockey_jax.task import primitives
-from airhockey_jax.task.env import AirHockeyEnv, make_task, rollout
+from airhockey_jax.task.env import AirHockeyEnv, make_task, play
 
 
 def test_ik_round_trip_over_workspace(env_cfg):
@@ -82,7 +82,7 @@ def _scripted(env, lanes):
 
     def one(task, mode, key):
         _, state = env.reset(key, task)
-        return rollout(env, state, lambda o, t: _policy(o, t, mode, 0.30), task)
+        return play(env, state, lambda o, t: _policy(o, t, mode, 0.30), task)
 
     return jax.device_get(jax.jit(jax.vmap(one))(tasks, modes, keys))
 

@@ -12,7 +12,7 @@ from mujoco import mjx
 
 from airhockey_jax.physics import planar
 from airhockey_jax.physics.table import make_model, put_mjx_model
-from airhockey_jax.task.env import AirHockeyEnv, rollout
+from airhockey_jax.task.env import AirHockeyEnv, play
 
 
 def _cone_cfg(env_cfg, cone):
@@ -93,7 +93,7 @@ LAUNCH_V = jnp.array([[0.0, -1.2], [0.0, -1.0], [-1.0, 0.0], [-0.5, 1.5]])
 
 def _launches(e, lanes=(0, 1, 2, 3), n_steps=50):
     """The launches `lanes` under "forward from step 8" in env `e`, one vmapped program."""
-    run = lambda p, u: rollout(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=n_steps)
+    run = lambda p, u: play(e, e.reset_to(p, u)[1], lambda o, t: (t >= 8).astype(jnp.int32), n_steps=n_steps)
     pick = jnp.asarray(lanes)
     return jax.device_get(jax.jit(jax.vmap(run))(LAUNCH_XY[pick], LAUNCH_V[pick]))
 

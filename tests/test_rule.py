@@ -18,10 +18,11 @@ def test_eprop_gradient_matches_brute_force_eq1(tiny):
     run, fns, conds = tiny
     cond = _cond(conds, 1)
     state = fns.init(jax.random.key(5), cond)
-    summ, (grad, e_sum, s_sum), traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
-    traj = jax.device_get(traj)
-    valid = traj["valid"]
-    s, pi, a, r = (np.asarray(traj[k], np.float64) for k in ("filtered", "pi", "action", "reward"))
+    summ, rule, traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
+    grad, e_sum, s_sum = rule.grad, rule.e_sum, rule.s_sum
+    tr, d = jax.device_get(traj)
+    valid = tr.valid
+    s, pi, a, r = (np.asarray(v, np.float64) for v in (d.filtered, d.pi, tr.action, tr.reward))
     gamma = run.agent.readout.gamma
     T, N = s.shape
     brute, brute_e = np.zeros((N, 2)), np.zeros((N, 2))
@@ -76,7 +77,8 @@ def test_update_is_sgd_on_the_two_trials(baseline_rate, damping, warmup):
     keys = jax.random.split(k_ep, 2)  # the update's two trials share the same weights
     g, s_tot, rets = 0.0, 0.0, []
     for k in keys:
-        summ, (G, e_sum, s_sum), _ = jax.jit(fns.episode)(s0.weights, s0.reservoir, cond, k)
+        summ, rule, _ = jax.jit(fns.episode)(s0.weights, s0.reservoir, cond, k)
+        G, e_sum, s_sum = rule.grad, rule.e_sum, rule.s_sum
         g = g + np.asarray(G, np.float64) - (-1.5 if baseline_rate else 0.0) * np.asarray(e_sum, np.float64)
         s_tot = s_tot + np.asarray(s_sum, np.float64)
         rets.append(float(summ["ret"]))

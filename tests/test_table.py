@@ -148,10 +148,10 @@ def test_no_tunnelling_up_to_5_mps(env_cfg):
 
 def test_mallet_hit_transfers_momentum(env, env_cfg):
     """Puck at rest 1.0 m ahead; forward primitive: the puck leaves faster than the mallet came."""
-    from airhockey_jax.task.env import rollout
+    from airhockey_jax.task.env import play
 
     obs, state = env.reset_to(jnp.array([1.0, 0.0]), jnp.zeros(2))
-    traj = jax.jit(lambda s: rollout(env, s, lambda o, t: jnp.int32(1)))(state)
+    traj = jax.jit(lambda s: play(env, s, lambda o, t: jnp.int32(1)))(state)
     obs = np.asarray(traj["obs"])
     vx = obs[:, 2]
     hit = int(np.argmax(vx > 0.05))

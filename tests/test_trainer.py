@@ -206,7 +206,7 @@ def test_preroll_runs_the_reservoir_on_the_first_observation_before_the_first_ac
     reservoir_cfg = dataclasses.replace(run.agent.reservoir, preroll_windows=2)
     fns = make_train(dataclasses.replace(run.train_config(), agent=dataclasses.replace(run.agent, reservoir=reservoir_cfg)))
     state = fns.init(jax.random.key(5), cond)
-    _, _, traj = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
+    _, _, (_, decision) = jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))
     obs0, _ = AirHockeyEnv(run.env).reset(jax.random.split(jax.random.key(9))[0], cond.task)  # as `episode` resets
     spikes = enc.encode(obs0, cond.encoder, run.agent.encoder, 20, 1e-3)
     neurons, s = res.init_state(reservoir_cfg), jnp.zeros(reservoir_cfg.n_neurons)
@@ -214,7 +214,7 @@ def test_preroll_runs_the_reservoir_on_the_first_observation_before_the_first_ac
         neurons, counts = res.run_window(neurons, spikes, state.reservoir, reservoir_cfg)
         s = ro.filter_counts(s, counts, run.agent.readout)
     assert float(s.sum()) > 0
-    np.testing.assert_allclose(np.asarray(traj["filtered"][0]), np.asarray(s), rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(decision.filtered[0]), np.asarray(s), rtol=1e-6)
 
 
 def test_sensor_noise_and_delay_reach_the_agent():
@@ -231,7 +231,8 @@ def test_sensor_noise_and_delay_reach_the_agent():
         fns = make_train(run.train_config())
         cond = _cond(conditions_pytree(run), c)
         state = fns.init(jax.random.key(5), cond)
-        return jax.device_get(jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))[2])
+        tr, d = jax.device_get(jax.jit(fns.episode)(state.weights, state.reservoir, cond, jax.random.key(9))[2])
+        return {**tr, **d}  # the transition's and the decision's fields
 
     a, b = episode(plain, 0), episode(mixed, 0)
     for k in ("obs", "seen", "pi", "action", "filtered"):

@@ -8,6 +8,8 @@ a policy gradient with an eligibility trace (docs/facts.md §5): per control ste
 
 so that G_ik = sum_t r^t sum_{t' <= t} gamma^{t-t'} (pi_k^{t'} - 1[a^{t'} = k]) s_i^{t'} and
 Eq. 1's update is Delta w = -alpha G: G is the "gradient" handed to optax (plain SGD is Eq. 1).
+A trial's sums are a `RuleState` (`RuleState.start`, `accumulate` per control step); `apply`
+turns an update's trials into the step on the weights.
 """
 
 from __future__ import annotations
@@ -74,6 +76,45 @@ RuleParams = chex.dataclass(type("RuleParams", (), {
     "__module__": __name__,
     "__annotations__": {name: jnp.ndarray for name in LANE_RULE_FIELDS},
 }))
+
+
+@chex.dataclass
+class RuleState:
+    """Eq. 1's sums over one trial so far."""
+
+    trace: jnp.ndarray  # (N, 2) eligibility trace E^t = sum_t' gamma^(t - t') e^t'
+    grad: jnp.ndarray  # (N, 2) Eq. 1's G so far, sum_t r^t E^t
+    e_sum: jnp.ndarray  # (N, 2) sum_t e^t (the reward baseline's term, `with_baseline`)
+    s_sum: jnp.ndarray  # (N,) sum_t s^t (the mean-direction damping's direction, `damp_mean_direction`)
+
+    @staticmethod
+    def start(weights: jnp.ndarray) -> "RuleState":
+        """The sums before a trial's first control step (zeros shaped like the readout's weights)."""
+        zeros = jnp.zeros_like(weights)
+        return RuleState(trace=zeros, grad=zeros, e_sum=zeros, s_sum=jnp.zeros(weights.shape[0]))
+
+
+def accumulate(acc: RuleState, pi, action, filtered, reward, live, gamma) -> RuleState:
+    """The sums after one control step: e^t = `eligibility`, E^t = gamma E^(t-1) + e^t and
+    G += r^t E^t while the trial is `live`; unchanged once it ended (its `reward` is then 0)."""
+    e = jnp.where(live, eligibility(pi, action, filtered), 0.0)
+    trace = jnp.where(live, gamma * acc.trace + e, acc.trace)
+    return RuleState(trace=trace, grad=acc.grad + reward * trace, e_sum=acc.e_sum + e,
+                     s_sum=acc.s_sum + jnp.where(live, filtered, 0.0))
+
+
+def apply(optimizer: optax.GradientTransformation, rule: "RuleParams", acc: RuleState, returns, weights, opt_state,
+          baseline, updates_done):
+    """Eq. 1 summed over the update's trials (`acc` and `returns` stacked over them): (weights,
+    opt_state, baseline) after the update. The optional departures (reward baseline, mean-direction
+    damping, warm-up, decay) are off by default; off, they leave G unchanged exactly (b = 0,
+    c = 0, step alpha)."""
+    G = with_baseline(acc.grad, acc.e_sum, jnp.where(rule.baseline_rate > 0, baseline, 0.0)).sum(0)
+    G = damp_mean_direction(G, acc.s_sum.sum(0), rule.mean_direction_damping)
+    baseline = baseline + rule.baseline_rate * (returns.mean() - baseline)
+    direction, opt_state = optimizer.update(G, opt_state, weights)
+    updates = jax.tree.map(lambda d: d * step_size(rule, updates_done), direction)
+    return optax.apply_updates(weights, updates), opt_state, baseline
 
 
 def rule_params(cfg: ReadoutConfig) -> RuleParams:

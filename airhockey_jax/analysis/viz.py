@@ -24,7 +24,7 @@ import numpy as np
 from airhockey_jax.analysis.saved import lane_trajectory, read_run
 from airhockey_jax.config import EnvConfig
 from airhockey_jax.physics.geometry import table_bounds_robot
-from airhockey_jax.task.env import AirHockeyEnv, rollout
+from airhockey_jax.task.env import AirHockeyEnv, play
 
 
 def scripted_policy(lead_s: float):
@@ -81,7 +81,7 @@ def reservoir_activity(path: str, lead_s: float, seed: int = 0):
 
     def episode_counts(p, v):
         obs0, state = env.reset_to(p, v)
-        traj = rollout(env, state, scripted_policy(lead_s))
+        traj = play(env, state, scripted_policy(lead_s))
         obs = jnp.concatenate([obs0[None], traj["obs"][:-1]])
         body = lambda st, o: agent.observe(st, o, params, eparams)
         return jax.lax.scan(body, agent.reset(obs0, params, eparams), obs)[1], traj["valid"]
@@ -273,7 +273,7 @@ def top_view(path: str, lead_s: float):
     env = AirHockeyEnv(cfg)
     starts = [("stationary", (1.0, 0.0), (0.0, 0.0))] + [
         (f"lateral {v:.1f} m/s", *lateral_start(v)) for v in (1.0, 1.2, 1.5)]
-    run = jax.jit(lambda s: rollout(env, s, scripted_policy(lead_s)))
+    run = jax.jit(lambda s: play(env, s, scripted_policy(lead_s)))
     fig, ax = plt.subplots(figsize=(9, 4.8))
     draw_table(ax, cfg)
     colors = plt.cm.viridis(np.linspace(0, 0.85, len(starts)))

@@ -44,8 +44,9 @@ from airhockey_jax.running.runner import (
     seed_keys,
     use_compilation_cache,
 )
-from airhockey_jax.task.env import AirHockeyEnv
+from airhockey_jax.task.env import AirHockeyEnv, Episode, Transition, rollout, start
 from airhockey_jax.train import Condition, Tally, conditions_pytree
+from airhockey_jax.tree import tree_where
 
 N_ACTIONS = 2
 
@@ -58,10 +59,28 @@ class MlpState:
     baseline: jnp.ndarray  # () running mean of the episode return
 
 
+@chex.dataclass
+class MlpTrial:
+    """The learner's side of a trial's loop carry: REINFORCE's sums so far, per parameter."""
+
+    trace: list  # e^t = gamma e^(t-1) + grad(-log pi(a^t | x^t)), like params
+    G: list  # sum_t r^t e^t
+    g_sum: list  # sum_t grad(-log pi(a^t | x^t)) (the baseline's term)
+    tally: Tally
+
+
+@chex.dataclass
+class MlpDecision:
+    """The learner's side of one control step."""
+
+    x: jnp.ndarray  # (6,) the scaled observation
+    logp: jnp.ndarray  # (2,) log pi(. | x)
+
+
 class MlpFns(NamedTuple):
     init: Callable  # key -> MlpState
     train: Callable  # (key, condition) -> (state, metrics (n_updates, trials) by Tally field)
-    episode: Callable  # (params, condition, key, greedy=False) -> (Tally, (G, sum_t g^t), trajectory)
+    episode: Callable  # (params, condition, key, greedy=False) -> (Tally, (G, sum_t g^t), (Transition, MlpDecision))
 
 
 def init_params(key, sizes) -> list:
@@ -98,32 +117,29 @@ def make_train(env_cfg: EnvConfig, cfg: MlpBaselineConfig, readout: ReadoutConfi
         return MlpState(params=params, opt_state=optimizer.init(params), key=k_run, baseline=jnp.zeros(()))
 
     def episode(params, condition: Condition, key, greedy: bool = False):
+        """One trial with fixed parameters through the episode loop (`task.env.rollout`):
+        (Tally, (G, sum_t g^t), (transitions, decisions) stacked over steps)."""
         k_reset, k_steps = jax.random.split(key)
-        obs, env_state = env.reset(k_reset, condition.task)
+        _, env_state = env.reset(k_reset, condition.task)
         zeros = jax.tree.map(jnp.zeros_like, params)
-        tally = Tally.start()
 
-        def step(carry, t):
-            env_state, obs, trace, G, g_sum, ended, tl = carry
-            x = features(obs, condition.encoder.lo, condition.encoder.hi)
+        def act(lr: MlpTrial, ep: Episode, t):
+            x = features(ep.obs, condition.encoder.lo, condition.encoder.hi)
             logp = log_policy(params, x)
             action = jnp.where(greedy, jnp.argmax(logp), jax.random.categorical(jax.random.fold_in(k_steps, t), logp))
-            g = jax.grad(lambda p: -log_policy(p, x)[action])(params)
-            obs2, env2, reward, done, info = env.step(env_state, action)
-            live = ~ended
-            g = jax.tree.map(lambda v: jnp.where(live, v, 0.0), g)
-            reward = jnp.where(live, reward, 0.0)
-            trace = jax.tree.map(lambda e, v: jnp.where(live, readout.gamma * e + v, e), trace, g)
-            G = jax.tree.map(lambda a, e: a + reward * e, G, trace)
-            g_sum = jax.tree.map(jnp.add, g_sum, g)
-            tl = tl.count(t, live, reward, info, jnp.exp(logp[1]))
-            keep = lambda new, old: jnp.where(live, new, old)
-            carry = (jax.tree.map(keep, env2, env_state), keep(obs2, obs), trace, G, g_sum, ended | done, tl)
-            return carry, dict(x=x, action=action, reward=reward, valid=live)
+            return lr, action, MlpDecision(x=x, logp=logp)
 
-        carry0 = (env_state, obs, zeros, zeros, zeros, jnp.zeros((), bool), tally)
-        last, traj = jax.lax.scan(step, carry0, jnp.arange(n_steps))
-        return last[6], (last[3], last[4]), traj
+        def learn(lr: MlpTrial, tr: Transition, d: MlpDecision, t):
+            g = jax.grad(lambda p: -log_policy(p, d.x)[tr.action])(params)
+            g = jax.tree.map(lambda v: jnp.where(tr.valid, v, 0.0), g)
+            trace = tree_where(tr.valid, jax.tree.map(lambda e, v: readout.gamma * e + v, lr.trace, g), lr.trace)
+            return MlpTrial(trace=trace, G=jax.tree.map(lambda a, e: a + tr.reward * e, lr.G, trace),
+                            g_sum=jax.tree.map(jnp.add, lr.g_sum, g),
+                            tally=lr.tally.count(t, tr, jnp.exp(d.logp[1])))
+
+        _, last, (tr, d) = rollout(env, start(env, env_state), act, learn,
+                                   MlpTrial(trace=zeros, G=zeros, g_sum=zeros, tally=Tally.start()), n_steps=n_steps)
+        return last.tally, (last.G, last.g_sum), (tr, d)
 
     def update(state: MlpState, condition: Condition):
         key, k_ep = jax.random.split(state.key)

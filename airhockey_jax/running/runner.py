@@ -9,6 +9,7 @@ import logging
 import os
 from typing import Callable, NamedTuple
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,11 +17,39 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from airhockey_jax.config import ConfigError, RunConfig, TrainConfig
-from airhockey_jax.train import TrainFns, conditions_pytree, make_train
+from airhockey_jax.task.env import Transition
+from airhockey_jax.train import Decision, TrainFns, conditions_pytree, make_train
 
-# the per-step fields of the evaluation that the figures read, and those a replay may ask for
-EVAL_FIELDS = ("p_forward", "distance_m", "valid", "action", "success")
-TRAJECTORY_FIELDS = EVAL_FIELDS + ("obs", "qpos_arm", "pi", "filtered", "reward")
+
+@chex.dataclass
+class EvalSteps:
+    """The per-step fields of an evaluation episode that the figures read (Fig. 2a/b)."""
+
+    p_forward: jnp.ndarray  # P(forward) of the policy
+    distance_m: jnp.ndarray  # mallet-puck distance after the step
+    valid: jnp.ndarray  # the step belongs to the episode
+    action: jnp.ndarray
+    success: jnp.ndarray
+
+    @classmethod
+    def of(cls, tr: Transition, d: Decision) -> "EvalSteps":
+        return cls(p_forward=d.p_forward, distance_m=tr.distance_m, valid=tr.valid, action=tr.action, success=tr.success)
+
+
+@chex.dataclass
+class ReplaySteps(EvalSteps):
+    """And what a replay of one agent draws or checks: the table, the arm, the policy and the
+    reservoir's filtered counts."""
+
+    obs: jnp.ndarray
+    qpos_arm: jnp.ndarray
+    pi: jnp.ndarray
+    filtered: jnp.ndarray
+    reward: jnp.ndarray
+
+    @classmethod
+    def of(cls, tr: Transition, d: Decision) -> "ReplaySteps":
+        return cls(**EvalSteps.of(tr, d), obs=tr.obs, qpos_arm=tr.qpos_arm, pi=d.pi, filtered=d.filtered, reward=tr.reward)
 
 
 class PhysicsError(RuntimeError):
@@ -42,8 +71,8 @@ class Programs(NamedTuple):
     lanes: NamedSharding  # the lane axis over the devices' 1-D mesh
     init: Callable  # (key data (L, ...), conditions) -> TrainState (L lanes)
     run_chunk: Callable  # (state, conditions) -> (state, per-episode metrics); donates the state
-    evaluate_keyed: Callable  # (state, conditions, key) -> (episode summaries, EVAL_FIELDS per step)
-    evaluate_agents: Callable  # (weights, reservoir, conditions, key) -> (summaries, TRAJECTORY_FIELDS)
+    evaluate_keyed: Callable  # (state, conditions, key) -> (episode summaries, EvalSteps)
+    evaluate_agents: Callable  # (weights, reservoir, conditions, key) -> (summaries, ReplaySteps)
     weights_finite: Callable  # state -> (L,) bool
 
 
@@ -80,17 +109,17 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
     if len(devices) > 1:
         chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"), check_vma=False)
 
-    def evaluate(weights, reservoir, cond, key, fields):
+    def evaluate(weights, reservoir, cond, key, record):
         keys = jax.random.split(key, eval_episodes)
-        summ, _, traj = jax.vmap(fns.episode, (None, None, None, 0))(weights, reservoir, cond, keys)
-        return summ, {k: traj[k] for k in fields}
+        summ, _, (tr, d) = jax.vmap(fns.episode, (None, None, None, 0))(weights, reservoir, cond, keys)
+        return summ, record.of(tr, d)
 
     def evaluate_keyed(state, cond, key):
-        return jax.vmap(evaluate, (0, 0, 0, None, None))(state.weights, state.reservoir, cond, key, EVAL_FIELDS)
+        return jax.vmap(evaluate, (0, 0, 0, None, None))(state.weights, state.reservoir, cond, key, EvalSteps)
 
     # lanes given as (weights, reservoir, condition), with every per-step field a replay draws
     def evaluate_agents(weights, reservoir, cond, key):
-        return jax.vmap(evaluate, (0, 0, 0, None, None))(weights, reservoir, cond, key, TRAJECTORY_FIELDS)
+        return jax.vmap(evaluate, (0, 0, 0, None, None))(weights, reservoir, cond, key, ReplaySteps)
 
     def weights_finite(state):
         return jnp.isfinite(state.weights).all(axis=(-2, -1))

@@ -3,6 +3,7 @@
     env = AirHockeyEnv(EnvConfig())
     obs, state = env.reset(key, task)
     obs, state, reward, done, info = env.step(state, action, task)
+    traj = rollout(env, start(env, state), act, learn, carry0, task)   # one episode loop for all
 
 `state` (`EnvState`) and `task` (`TaskParams`) are pytrees, so both functions `vmap` over a
 batch of lanes and over conditions. One `step` is one 50 Hz control step: the action
@@ -35,6 +36,7 @@ from airhockey_jax.physics.backend import PhysicsState
 from airhockey_jax.physics.geometry import check_puck_start, table_bounds_robot
 from airhockey_jax.physics.table import make_model
 from airhockey_jax.task import primitives
+from airhockey_jax.tree import tree_where
 
 
 @chex.dataclass
@@ -80,6 +82,15 @@ def make_task(
     return TaskParams(x_m=f(x_m), y_m=f(y_m), x_window_m=f(x_window_m), y_window_m=f(y_window_m),
                       speed_min_mps=f(speed_min_mps), speed_max_mps=f(speed_max_mps), heading_rad=f(heading_rad),
                       speed_set_mps=f(speed_set), n_speeds=jnp.asarray(len(speeds_mps), jnp.int32))
+
+
+@chex.dataclass
+class StepInfo:
+    """What a control step reports besides its reward (Eq. 2's terms)."""
+
+    success: jnp.ndarray  # bool: Eq. 2's first case
+    distance_m: jnp.ndarray  # () mallet-puck distance d of Eq. 2
+    finite: jnp.ndarray  # bool: the physics state is finite
 
 
 @chex.dataclass
@@ -167,7 +178,7 @@ class AirHockeyEnv:
             action = jnp.where(state.plan.elapsed_s < state.plan.duration_s, state.action, action)
         new_plan = primitives.replan(state.plan, self._targets[action], self._durations[action], self.cfg.arm)
         changed = action != state.action
-        plan = jax.tree.map(lambda a, b: jnp.where(changed, a, b), new_plan, state.plan)
+        plan = tree_where(changed, new_plan, state.plan)
         command, plan = self.joint_commands(plan)
         physics, qd_filt = self.physics.control_step(state.physics, state.qd_filt, command)
         state = EnvState(physics=physics, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
@@ -175,8 +186,7 @@ class AirHockeyEnv:
         reward, success, dist = self.reward(obs)
         finite = jnp.all(jnp.isfinite(physics.qpos)) & jnp.all(jnp.isfinite(physics.qvel))
         done = success | (state.step >= self.cfg.max_steps) | self.unreachable(obs) | ~finite
-        info = {"success": success, "distance_m": dist, "finite": finite}
-        return obs, state, reward, done, info
+        return obs, state, reward, done, StepInfo(success=success, distance_m=dist, finite=finite)
 
     def reward(self, obs):
         """Paper Eq. 2: (reward, success, mallet-puck distance d)."""
@@ -207,26 +217,82 @@ class AirHockeyEnv:
         return in_goal | (beyond & moving_away & ~can_coast)
 
 
-def rollout(env: AirHockeyEnv, state: EnvState, policy, task: TaskParams | None = None, n_steps: int | None = None):
-    """Run `policy(obs, t) -> action` from `state` for one episode (jit-able, fixed length).
+@chex.dataclass
+class Episode:
+    """The task's side of an episode's loop carry: the env state and its observation, both frozen
+    once the episode ended, and whether it has."""
 
-    Steps after the episode ended are frozen and masked. Returns a dict of per-step arrays:
-    obs (after the step), qpos_arm and qvel_arm (joint angles and velocities), action, reward,
-    done, success, valid (step belongs to the episode), finite.
-    """
+    env: EnvState
+    obs: jnp.ndarray  # (6,) the observation after the last live step
+    ended: jnp.ndarray  # bool
+
+
+@chex.dataclass
+class Transition:
+    """One control step of an episode, as learners, evaluations and figures read it. After the
+    episode ended a step is not `valid`: its reward is 0, its state (obs, arm) the frozen last one."""
+
+    obs: jnp.ndarray  # (6,) observation after the step
+    action: jnp.ndarray  # int32, the action taken (0 home, 1 forward)
+    reward: jnp.ndarray  # () Eq. 2's reward; 0 once ended
+    done: jnp.ndarray  # bool: this step ended the episode
+    valid: jnp.ndarray  # bool: the step belongs to the episode (it had not ended before)
+    success: jnp.ndarray  # bool: Eq. 2's success at this step
+    finite: jnp.ndarray  # bool: the step's physics is finite (True once ended)
+    distance_m: jnp.ndarray  # () mallet-puck distance after the step
+    qpos_arm: jnp.ndarray  # (3,) joint angles, rad
+    qvel_arm: jnp.ndarray  # (3,) joint velocities, rad/s
+
+
+def start(env: AirHockeyEnv, state: EnvState) -> Episode:
+    """An episode's carry at its start from `state` (`env.reset` / `env.reset_to`)."""
+    return Episode(env=state, obs=env.observation(state), ended=jnp.zeros((), bool))
+
+
+def step(env: AirHockeyEnv, ep: Episode, action, task: TaskParams | None = None):
+    """One control step of the episode loop: (episode, transition). Once the episode ended its
+    state stays frozen and the step is masked (not valid, no reward)."""
+    obs, state, reward, done, info = env.step(ep.env, action, task)
+    live = ~ep.ended
+    state, obs = tree_where(live, state, ep.env), jnp.where(live, obs, ep.obs)
+    tr = Transition(obs=obs, action=jnp.asarray(action, jnp.int32), reward=jnp.where(live, reward, 0.0),
+                    done=done & live, valid=live, success=info.success & live, finite=info.finite | ~live,
+                    distance_m=info.distance_m, qpos_arm=state.physics.qpos[:3], qvel_arm=state.physics.qvel[:3])
+    return Episode(env=state, obs=obs, ended=ep.ended | done), tr
+
+
+def loop_step(env: AirHockeyEnv, act, learn, task: TaskParams | None = None):
+    """The body of the episode loop, ((episode, carry), t) -> ((episode, carry), (transition, aux)):
+
+        carry, action, aux = act(carry, episode, t)         # the learner decides
+        episode, transition = step(env, episode, action)    # the task moves (frozen once ended)
+        carry = learn(carry, transition, aux, t)            # the learner's per-step bookkeeping
+
+    Training, evaluation, the figures' rollouts and the MLP baseline all run this body, in a
+    `lax.scan` (`rollout`) or, step by step, in the trainer's auto-reset loop."""
+
+    def body(c, t):
+        ep, carry = c
+        carry, action, aux = act(carry, ep, t)
+        ep, tr = step(env, ep, action, task)
+        return (ep, learn(carry, tr, aux, t)), (tr, aux)
+
+    return body
+
+
+def rollout(env: AirHockeyEnv, ep: Episode, act, learn=None, carry=None, task: TaskParams | None = None,
+            n_steps: int | None = None):
+    """One episode of `n_steps` control steps (default the time limit) as a `lax.scan` of
+    `loop_step`: (last episode, last carry, (transitions, auxes) stacked over steps). Without
+    `learn` the carry passes through unchanged."""
+    learn = (lambda carry, tr, aux, t: carry) if learn is None else learn
     n_steps = env.cfg.max_steps if n_steps is None else n_steps
-    obs0 = env.observation(state)
+    (ep, carry), (traj, aux) = jax.lax.scan(loop_step(env, act, learn, task), (ep, carry), jnp.arange(n_steps))
+    return ep, carry, (traj, aux)
 
-    def body(carry, t):
-        obs, state, ended = carry
-        action = policy(obs, t)
-        obs2, state2, reward, done, info = env.step(state, action, task)
-        keep = lambda new, old: jnp.where(ended, old, new)
-        state2 = jax.tree.map(keep, state2, state)
-        obs2 = keep(obs2, obs)
-        out = dict(obs=obs2, qpos_arm=state2.physics.qpos[:3], qvel_arm=state2.physics.qvel[:3], action=action, reward=jnp.where(ended, 0.0, reward), done=done & ~ended,
-                   success=info["success"] & ~ended, valid=~ended, finite=info["finite"] | ended)
-        return (obs2, state2, ended | done), out
 
-    _, traj = jax.lax.scan(body, (obs0, state, jnp.zeros((), bool)), jnp.arange(n_steps))
-    return traj
+def play(env: AirHockeyEnv, state: EnvState, policy, task: TaskParams | None = None, n_steps: int | None = None):
+    """The transitions (stacked over steps) of `policy(obs, t) -> action` from `state`: a
+    scripted policy through the one episode loop."""
+    act = lambda carry, ep, t: (carry, policy(ep.obs, t), None)
+    return rollout(env, start(env, state), act, task=task, n_steps=n_steps)[2][0]

@@ -34,7 +34,7 @@ import numpy as np
 
 from airhockey_jax.config import EnvConfig
 from airhockey_jax.running.experiment import build_run_config, compose
-from airhockey_jax.task.env import AirHockeyEnv, rollout
+from airhockey_jax.task.env import AirHockeyEnv, play
 
 WAITS = np.arange(50)
 STRIKES = np.arange(1, 16, 2)  # k1: control steps of the first forward stroke
@@ -88,7 +88,7 @@ def open_loop_hits(env: AirHockeyEnv, starts: np.ndarray, strikes, returns) -> n
 
     def one(s, a, b):
         _, state = env.reset_to(s[:2], s[2:])
-        traj = rollout(env, state, lambda obs, t: ((t < a) | (t >= a + b)).astype(jnp.int32))
+        traj = play(env, state, lambda obs, t: ((t < a) | (t >= a + b)).astype(jnp.int32))
         return traj["success"].any()
 
     run = jax.jit(jax.vmap(jax.vmap(one, (None, 0, 0)), (0, None, None)))

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from airhockey_jax.config import EnvConfig, PrimitiveConfig
-from airhockey_jax.task.env import AirHockeyEnv, rollout
+from airhockey_jax.task.env import AirHockeyEnv, play
 
 SPEEDS_MPS = np.array([0.5, 0.7, 0.9, 1.0, 1.2, 1.5, 1.8, 2.0])
 WAITS = np.arange(0, 50)
@@ -25,7 +25,7 @@ for duration_s in (0.4, 0.5, 0.6, 0.7, 0.85):
 
     def one(v, k):
         _, state = env.reset_to(jnp.array([1.0, 0.45]), jnp.array([0.0, -v]))
-        traj = rollout(env, state, lambda obs, t: (t >= k).astype(jnp.int32))
+        traj = play(env, state, lambda obs, t: (t >= k).astype(jnp.int32))
         return traj["success"].any(), traj["valid"].sum()
 
     ok, length = jax.jit(jax.vmap(jax.vmap(one, (None, 0)), (0, None)))(jnp.asarray(SPEEDS_MPS, jnp.float32), jnp.asarray(WAITS))
@@ -43,7 +43,7 @@ env = AirHockeyEnv(EnvConfig())
 
 def always_forward(v):
     _, state = env.reset_to(jnp.array([1.0, 0.45]), jnp.array([0.0, -v]))
-    return rollout(env, state, lambda obs, t: jnp.int32(1))["success"].any()
+    return play(env, state, lambda obs, t: jnp.int32(1))["success"].any()
 
 
 print(f"always forward, default primitives ({EnvConfig().primitives.forward_duration_s} s):")

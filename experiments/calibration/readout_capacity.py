@@ -34,7 +34,7 @@ from airhockey_jax.analysis.saved import lane_of
 from airhockey_jax.config import ConfigError
 from airhockey_jax.running.experiment import build_run_config, compose
 from airhockey_jax.running.runner import Runner
-from airhockey_jax.task.env import AirHockeyEnv, rollout
+from airhockey_jax.task.env import AirHockeyEnv, play
 
 GRID_MPS = 0.02  # launch-speed grid of the fitted strokes
 L2 = 1e-3  # weight decay of the fit, per unit of mean loss
@@ -81,7 +81,7 @@ def main(names, overrides, trained_dir=None, variant=None):
     def features(reservoir, condition, start, k):
         """Filtered counts (T, N), oracle actions (T,) and the valid mask along the oracle's stroke."""
         obs0, es = env.reset_to(start[:2], start[2:])
-        traj = rollout(env, es, lambda obs, t: (t >= k).astype(jnp.int32), condition.task)
+        traj = play(env, es, lambda obs, t: (t >= k).astype(jnp.int32), condition.task)
         seen = jnp.concatenate([obs0[None], traj["obs"][:-1]])  # the observation each action follows
         k_noise = jax.random.split(jax.random.key(0))[1]
 

@@ -56,15 +56,15 @@ def main(run_dir: str, condition: str, n_sampled: int) -> None:
     def at_speed(weights, reservoir, condition, v):
         task = condition.task.replace(speed_min_mps=v, speed_max_mps=v, x_window_m=jnp.zeros_like(v), y_window_m=jnp.zeros_like(v))
         condition = condition.replace(task=task)
-        summ, _, traj = fns.episode(weights, reservoir, condition, keys[0], True)
-        fwd = (traj["action"] == 1) & traj["valid"]
+        summ, _, (traj, _) = fns.episode(weights, reservoir, condition, keys[0], True)
+        fwd = (traj.action == 1) & traj.valid
         first = jnp.where(fwd.any(), jnp.argmax(fwd), -1)
-        after = traj["valid"] & (jnp.arange(fwd.shape[0]) >= first)
+        after = traj.valid & (jnp.arange(fwd.shape[0]) >= first)
         held = fwd.any() & jnp.all(jnp.where(after, fwd, True))
-        s_summ, _, s_traj = jax.vmap(lambda k: fns.episode(weights, reservoir, condition, k, False))(keys)
-        early = s_traj["valid"][:, :EARLY_STEPS]
-        home = ((s_traj["action"][:, :EARLY_STEPS] == 0) & early).sum(-1)
-        return first, held, summ["success"], s_summ["success"].mean(), s_traj["p_forward"][:, :EARLY_STEPS].mean(0), home.mean()
+        s_summ, _, (s_traj, s_dec) = jax.vmap(lambda k: fns.episode(weights, reservoir, condition, k, False))(keys)
+        early = s_traj.valid[:, :EARLY_STEPS]
+        home = ((s_traj.action[:, :EARLY_STEPS] == 0) & early).sum(-1)
+        return first, held, summ.success, s_summ.success.mean(), s_dec.p_forward[:, :EARLY_STEPS].mean(0), home.mean()
 
     f = jax.jit(jax.vmap(jax.vmap(at_speed, (None, None, None, 0)), (0, 0, 0, None)))
     first, held, g_ok, s_ok, p_fwd, home = (np.asarray(x) for x in f(st.weights, st.reservoir, cond, jnp.asarray(speeds, jnp.float32)))

@@ -3,10 +3,10 @@
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
 from airhockey_jax.physics.planar.model import PlanarModel
+from airhockey_jax.tree import tree_where
 
 
 def _normalize_with_norm(x, y):
@@ -40,7 +40,7 @@ def contacts(pm: PlanarModel, puck, mallet):
         t = jnp.clip(t, 0.0, 1.0)
         rims.append(_sphere_sphere(puck, pm.puck_radius, (a[0] + t * abx, a[1] + t * aby), rad))
     if pm.nearest_rims:
-        pick = lambda c, x, y: jax.tree.map(lambda u, v: jnp.where(c, u, v), x, y)
+        pick = tree_where
         first, second = pick(rims[1][0] < rims[0][0], rims[1], rims[0]), pick(rims[1][0] < rims[0][0], rims[0], rims[1])
         for r in rims[2:]:
             closer, between = r[0] < first[0], r[0] < second[0]

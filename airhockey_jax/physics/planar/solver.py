@@ -6,6 +6,7 @@ copy of their code)."""
 from __future__ import annotations
 
 import dataclasses
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -13,6 +14,7 @@ import mujoco
 
 from airhockey_jax.physics.planar.algebra import ZERO, axpy, cho_solve, cholesky, dot, is_zero, matvec, mul, neg, total
 from airhockey_jax.physics.planar.model import PlanarModel
+from airhockey_jax.tree import tree_where
 
 
 @dataclasses.dataclass
@@ -225,11 +227,21 @@ def _points_looped(point, n, alpha_of, like):
 
 def _select(cond, new: _Ctx, old: _Ctx) -> _Ctx:
     """`new` where `cond`, else `old`, field by field."""
-    pick = lambda a, b: jax.tree.map(lambda x, y: jnp.where(cond, x, y), a, b)
-    return _Ctx(**{f.name: pick(getattr(new, f.name), getattr(old, f.name)) for f in dataclasses.fields(_Ctx)})
+    return _Ctx(**{f.name: tree_where(cond, getattr(new, f.name), getattr(old, f.name)) for f in dataclasses.fields(_Ctx)})
 
 
-_CARRIED = ("qacc", "Ma", "jaref", "cjaref", "active", "cone", "qfrc_constraint", "cost", "gauss")
+class _Warm(NamedTuple):
+    """The warm start's loop carry: the `_Ctx` fields of the cheaper context so far."""
+
+    qacc: list
+    Ma: list
+    jaref: list
+    cjaref: list
+    active: list
+    cone: list
+    qfrc_constraint: list
+    cost: jnp.ndarray
+    gauss: jnp.ndarray
 
 
 def _warm_context(args, qacc_smooth, qacc_warmstart) -> _Ctx:
@@ -241,15 +253,14 @@ def _warm_context(args, qacc_smooth, qacc_warmstart) -> _Ctx:
         qacc = [jnp.where(k == 0, s, w) for s, w in zip(qacc_smooth, qacc_warmstart)]
         ctx = _context(*args, qacc)
         as_lanes = lambda v: jnp.broadcast_to(v, like.shape)
-        return {f: jax.tree.map(as_lanes, getattr(ctx, f)) for f in _CARRIED}
+        return _Warm(**{f: jax.tree.map(as_lanes, getattr(ctx, f)) for f in _Warm._fields})
 
-    def body(k, best):
+    def body(k, best: _Warm) -> _Warm:
         new = context(k)
-        take = (k == 0) | (new["cost"] < best["cost"])
-        return jax.tree.map(lambda a, b: jnp.where(take, a, b), new, best)
+        return tree_where((k == 0) | (new.cost < best.cost), new, best)
 
     init = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(context, 0))
-    return _Ctx(**jax.lax.fori_loop(0, 2, body, init), prev_cost=jnp.inf)
+    return _Ctx(**jax.lax.fori_loop(0, 2, body, init)._asdict(), prev_cost=jnp.inf)
 
 
 def solve(pm: PlanarModel, rows, cones, mass, qfrc_smooth, qacc_smooth, qacc_warmstart):
