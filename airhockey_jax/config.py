@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import typing
 from typing import Any, Dict, Optional, Tuple
 
 # Robot frame = world frame shifted by +1.51 m in x (docs/facts.md §1).
@@ -345,7 +344,7 @@ class ReadoutConfig:
 
 # The ReadoutConfig fields that may differ between the lanes of one program (learner variants,
 # a condition's own rule): the learning rule reads them from `readout.RuleParams`, a condition or
-# variant sets them through `ReadoutOverrides` (below); both are built from this list.
+# variant sets them through `ReadoutOverrides` (below); both hold exactly these fields.
 LANE_RULE_FIELDS = ("learning_rate", "mean_direction_damping", "warmup_updates", "baseline_rate", "lr_half_life_updates")
 
 
@@ -421,21 +420,24 @@ class TrainConfig:
         return self.n_episodes // self.agent.readout.trials_per_update
 
 
-class _Overrides:
+@dataclasses.dataclass(frozen=True)
+class ReadoutOverrides:
+    """A condition's own learning-rule settings, one optional field per name of
+    `LANE_RULE_FIELDS` (the `ReadoutConfig` fields a lane may vary, `readout.RuleParams`); None
+    keeps the run's `agent.readout` value, and the rest of `agent.readout` fixes the program."""
+
+    learning_rate: Optional[float] = None
+    mean_direction_damping: Optional[float] = None
+    warmup_updates: Optional[int] = None
+    baseline_rate: Optional[float] = None
+    lr_half_life_updates: Optional[float] = None
+
     def set_fields(self) -> Dict[str, Any]:
         return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
 
     def merged(self, other: "ReadoutOverrides") -> "ReadoutOverrides":
         """These overrides with `other`'s set fields on top."""
         return dataclasses.replace(self, **other.set_fields())
-
-
-ReadoutOverrides = dataclasses.make_dataclass(
-    "ReadoutOverrides", [(name, Optional[typing.get_type_hints(ReadoutConfig)[name]], None) for name in LANE_RULE_FIELDS],
-    bases=(_Overrides,), frozen=True, namespace={"__module__": __name__})
-ReadoutOverrides.__doc__ = """A condition's own learning-rule settings, one optional field per
-name of `config.LANE_RULE_FIELDS` (the fields a lane may vary, `readout.RuleParams`); None keeps
-the run's `agent.readout` value, and the rest of `agent.readout` fixes the program."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -168,6 +168,8 @@ def vary_with(tree, ref):
 
 
 def make_train(cfg: TrainConfig) -> TrainFns:
+    """The trainer's pure functions for `cfg`, validated here, where its program is built (the
+    env, the agent and the run's length; nothing below validates again)."""
     cfg.validate()
     env = AirHockeyEnv(cfg.env)
     agent = Agent(cfg.agent, cfg.env.control_dt_s)

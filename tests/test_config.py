@@ -165,3 +165,19 @@ def test_cli_rejects_unknown_experiment_and_bad_values():
     neg = subprocess.run(cmd + ["n_seeds=-2", f"hydra.run.dir={never}"], capture_output=True, text=True, cwd=ROOT)
     assert neg.returncode == 2 and "n_seeds must be >= 1" in neg.stderr
     assert not os.path.exists(never)  # a rejected config creates nothing
+
+
+def test_the_lane_rule_fields_are_one_list():
+    """`ReadoutOverrides` and `readout.RuleParams` hold exactly `LANE_RULE_FIELDS`, each a
+    `ReadoutConfig` field, the override's type that field's (optional)."""
+    import typing
+
+    from airhockey_jax.agent.readout import RuleParams, rule_params
+    from airhockey_jax.config import LANE_RULE_FIELDS, ReadoutConfig, ReadoutOverrides
+
+    assert [f.name for f in dataclasses.fields(ReadoutOverrides)] == list(LANE_RULE_FIELDS)
+    assert [f.name for f in dataclasses.fields(RuleParams)] == list(LANE_RULE_FIELDS)
+    hints, over = typing.get_type_hints(ReadoutConfig), typing.get_type_hints(ReadoutOverrides)
+    assert all(over[n] == typing.Optional[hints[n]] for n in LANE_RULE_FIELDS)
+    cfg = ReadoutConfig(learning_rate=0.5, warmup_updates=3)
+    assert {n: float(v) for n, v in rule_params(cfg).items()} == {n: float(getattr(cfg, n)) for n in LANE_RULE_FIELDS}

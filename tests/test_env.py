@@ -250,5 +250,9 @@ def test_speed_set_draws_each_speed_equally_and_a_range_draws_as_before(env_cfg)
 
 
 def test_negative_time_limit_rejected():
+    """Where a program is built from it (make_train validates its config once)."""
+    from airhockey_jax.config import TrainConfig
+    from airhockey_jax.train import make_train
+
     with pytest.raises(ConfigError, match="time_limit_s"):
-        AirHockeyEnv(EnvConfig(time_limit_s=-1.0))
+        make_train(TrainConfig(env=EnvConfig(time_limit_s=-1.0)))

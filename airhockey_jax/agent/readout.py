@@ -67,15 +67,16 @@ def damp_mean_direction(G: jnp.ndarray, s_sum: jnp.ndarray, damping: float) -> j
     return G - damping * u[:, None] * (u @ G)[None, :]
 
 
-RuleParams = chex.dataclass(type("RuleParams", (), {
-    "__doc__": """The learning rule's per-lane settings (a pytree, so one program can vmap over
-    learner variants): the ReadoutConfig fields named in `config.LANE_RULE_FIELDS`, each a ()
-    float32 array (learning_rate: alpha of Eq. 1; mean_direction_damping: c of
-    damp_mean_direction, 0 = Eq. 1; warmup_updates and lr_half_life_updates: 0 = Eq. 1's
-    constant step; baseline_rate: 0 = Eq. 1, no reward baseline).""",
-    "__module__": __name__,
-    "__annotations__": {name: jnp.ndarray for name in LANE_RULE_FIELDS},
-}))
+@chex.dataclass
+class RuleParams:
+    """The learning rule's per-lane settings (a pytree, so one program can vmap over learner
+    variants): the ReadoutConfig fields named in `config.LANE_RULE_FIELDS`, each a () float32."""
+
+    learning_rate: jnp.ndarray  # alpha of Eq. 1
+    mean_direction_damping: jnp.ndarray  # c of `damp_mean_direction`; 0 = Eq. 1
+    warmup_updates: jnp.ndarray  # N of `step_size`'s warm-up; 0 = Eq. 1's constant step
+    baseline_rate: jnp.ndarray  # `with_baseline`'s running-mean rate; 0 = Eq. 1, no baseline
+    lr_half_life_updates: jnp.ndarray  # H of `step_size`'s decay; 0 = Eq. 1's constant step
 
 
 @chex.dataclass

@@ -104,7 +104,10 @@ def features(obs, lo, hi):
 
 
 def make_train(env_cfg: EnvConfig, cfg: MlpBaselineConfig, readout: ReadoutConfig, n_episodes: int) -> MlpFns:
+    """The baseline's pure functions, its configs validated here, where its program is built."""
+    env_cfg.validate()
     cfg.validate()
+    readout.validate()
     env = AirHockeyEnv(env_cfg)
     n_steps, k = env_cfg.max_steps, readout.trials_per_update
     n_updates = n_episodes // k

@@ -154,8 +154,8 @@ def put_mjx_model(model: mujoco.MjModel, ls_iterations: int | None = None, impl:
 
 @functools.lru_cache(maxsize=8)
 def make_model(cfg: EnvConfig) -> mujoco.MjModel:
-    """Compiled plain-MuJoCo model (cached per config). Arm dofs are 0..2, puck dofs 3..5."""
-    cfg.validate()
+    """Compiled plain-MuJoCo model (cached per config) of a validated `cfg`. Arm dofs are 0..2,
+    puck dofs 3..5."""
     model = mujoco.MjModel.from_xml_string(make_mjcf(cfg))
     names = tuple(model.joint(i).name for i in range(model.njnt))
     assert names == ARM_JOINTS + PUCK_JOINTS, names

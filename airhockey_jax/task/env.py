@@ -104,10 +104,10 @@ class EnvState:
 
 class AirHockeyEnv:
     """Functional environment. Holds only the static, config-derived model and its physics
-    backend (`physics.BACKENDS[cfg.mjx_impl]`)."""
+    backend (`physics.BACKENDS[cfg.mjx_impl]`). `cfg` is a validated config: `make_train` and
+    `running.experiment.build_run_config` validate theirs, a standalone env `EnvConfig.validate()`."""
 
     def __init__(self, cfg: EnvConfig):
-        cfg.validate()
         self.cfg = cfg = cfg.resolve(jax.default_backend())
         self.mj_model = make_model(cfg)
         self.home_q = np.asarray(jax.jit(arm_lib.inverse_kinematics, static_argnums=1)(jnp.asarray(cfg.primitives.home_xy_m), cfg.arm))
