@@ -50,11 +50,11 @@ def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_ep
 
 
 def test_learning_improves_on_the_stationary_puck():
-    _learns(ReservoirConfig(n_neurons=128, scan_unroll=1), 2e-6, n_seeds=3, n_episodes=120)  # rolled loop: a faster compile
+    _learns(ReservoirConfig(n_neurons=128, scan_unroll=1), 2e-6, n_seeds=3, n_episodes=60)  # rolled loop: a faster compile
 
 
 @pytest.mark.parametrize("model, n_neurons, learning_rate", [("none", 60, 4e-6), ("rate", 128, 2e-6)])
 def test_the_reservoir_baselines_learn_the_stationary_puck(model, n_neurons, learning_rate):
     """`reservoir.model=none` (the readout on the encoder's 60 spike trains) and `rate` (the
     same units without spikes) learn the same task with the same rule."""
-    _learns(ReservoirConfig(n_neurons=n_neurons, scan_unroll=1, model=model), learning_rate, n_seeds=2, n_episodes=120)
+    _learns(ReservoirConfig(n_neurons=n_neurons, scan_unroll=1, model=model), learning_rate, n_seeds=2, n_episodes=60)

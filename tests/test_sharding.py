@@ -32,7 +32,10 @@ SCRIPT = textwrap.dedent(
 
 
 def test_sharded_run_equals_single_device(tmp_path):
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
+    # the test run's XLA flags (conftest.py), so the one-device run's programs are those the
+    # other tests compiled, and four forced host devices
+    flags = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
+    env = dict(os.environ, XLA_FLAGS=flags.strip(), JAX_PLATFORMS="cpu")
     a, b = tmp_path / "one", tmp_path / "four"
     code = SCRIPT.format(tests=os.path.join(ROOT, "tests"), cache=jax.config.jax_compilation_cache_dir)
     proc = subprocess.run([sys.executable, "-c", code, str(a), str(b)], env=env, cwd=ROOT, capture_output=True, text=True)
