@@ -38,3 +38,23 @@ def test_physics_doc_states_the_planar_tests_tolerances():
             assert f"maxulp={value.split()[0]}" in test, value
         else:
             assert re.search(rf"(?:atol|rtol)={re.escape(value)}\b", test), value
+
+
+def test_every_module_path_a_document_names_exists():
+    missing = []
+    for doc in DOCS:
+        for path in set(re.findall(r"\bairhockey_jax/[\w/]+\.py\b", _read(doc))):
+            if not os.path.isfile(os.path.join(ROOT, path)):
+                missing.append(f"{doc}: {path}")
+    assert not missing, "documents name modules that do not exist:\n" + "\n".join(sorted(missing))
+
+
+def test_every_command_a_document_gives_runs_a_module_that_exists():
+    """The living documents (the dated records keep the commands as they were run)."""
+    missing = []
+    for doc in ["README.md", "tests/README.md", *sorted(glob.glob(os.path.join(ROOT, "docs", "*.md")))]:
+        for module in set(re.findall(r"python -m (airhockey_jax[\w.]*)", _read(doc))):
+            base = os.path.join(ROOT, *module.split("."))
+            if not (os.path.isfile(base + ".py") or os.path.isfile(os.path.join(base, "__main__.py"))):
+                missing.append(f"{doc}: python -m {module}")
+    assert not missing, "documents give commands of modules that do not exist:\n" + "\n".join(sorted(missing))
