@@ -1,0 +1,119 @@
+"""Where the CPU time of one training chunk goes, by the source function each of XLA's fused
+kernels comes from: the benchmarks' workload (`benchmarks.workload.bench_run`), one timed call
+traced with `jax.profiler` (Perfetto JSON), each kernel's self time attributed to the innermost
+source frame XLA's metadata names for it.
+
+    python experiments/benchmarks/profile_chunk.py --lanes 256 --neurons 1020 --top 20
+
+Prints a table: source (file:function), share of the traced kernels' self time, kernels, calls.
+The tracer keeps its first million events, so a long chunk is profiled over its first control
+steps; the shares are of what it kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import glob
+import gzip
+import json
+import os
+import re
+import tempfile
+import time
+
+import jax
+
+from airhockey_jax.benchmarks.workload import bench_run
+from airhockey_jax.running.runner import compiler_options
+from airhockey_jax.train import conditions_pytree, make_train
+
+
+def frames_of(hlo: str) -> dict:
+    """instruction name -> 'file:function' of its innermost source frame (HLO's stack-frame table)."""
+    section = lambda name: hlo.split(f"\n{name}\n", 1)[1].split("\n\n", 1)[0] if f"\n{name}\n" in hlo else ""
+    files = dict(re.findall(r'^(\d+) "(.*)"$', section("FileNames"), re.M))
+    funcs = dict(re.findall(r'^(\d+) "(.*)"$', section("FunctionNames"), re.M))
+    locs = {i: (f, fn, ln) for i, f, fn, ln in re.findall(
+        r"^(\d+) \{file_name_id=(\d+) function_name_id=(\d+) line=(\d+)", section("FileLocations"), re.M)}
+    frames = dict(re.findall(r"^(\d+) \{file_location_id=(\d+)", section("StackFrames"), re.M))
+    out = {}
+    for name, frame in re.findall(r"^\s*(?:ROOT )?%([\w.\-]+) = .*stack_frame_id=(\d+)", hlo, re.M):
+        f, fn, ln = locs.get(frames.get(frame, ""), ("", "", ""))
+        path = files.get(f, "?")
+        out[name] = f"{path.split('airhockey_jax/')[-1]}:{funcs.get(fn, '?')}:{ln}"
+    return out
+
+
+def self_times(events: list) -> collections.Counter:
+    """Self time (us) by event name of the complete events, per thread."""
+    by_thread = collections.defaultdict(list)
+    for e in events:
+        if e.get("ph") == "X":
+            by_thread[(e["pid"], e["tid"])].append(e)
+    out = collections.Counter()
+    for evs in by_thread.values():
+        evs.sort(key=lambda e: (e["ts"], -e.get("dur", 0)))
+        stack = []  # [end, name, child time]
+        for e in evs:
+            while stack and stack[-1][0] <= e["ts"]:
+                end, name, child, dur = stack.pop()
+                out[name] += dur - child
+                if stack:
+                    stack[-1][2] += dur
+            stack.append([e["ts"] + e.get("dur", 0), e["name"], 0, e.get("dur", 0)])
+        while stack:
+            end, name, child, dur = stack.pop()
+            out[name] += dur - child
+            if stack:
+                stack[-1][2] += dur
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--lanes", type=int, default=256)
+    ap.add_argument("--neurons", type=int, default=1020)
+    ap.add_argument("--top", type=int, default=20)
+    args = ap.parse_args()
+    run = bench_run(args.lanes, 1, args.neurons)
+    fns = make_train(run.train_config())
+    cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
+    keys = jax.random.split(jax.random.key(0), run.n_seeds)
+    state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
+    options = dict(compiler_options(run, jax.default_backend())) or None
+    f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, 1)), compiler_options=options)
+    compiled = f.lower(state).compile()
+    jax.block_until_ready(compiled(state))
+    where = frames_of(compiled.as_text())
+    out_dir = tempfile.mkdtemp()
+    with jax.profiler.trace(out_dir, create_perfetto_trace=True):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(state))
+        wall = time.perf_counter() - t0
+    trace = glob.glob(os.path.join(out_dir, "plugins", "profile", "*", "perfetto_trace.json.gz"))[0]
+    events = json.load(gzip.open(trace))
+    events = events["traceEvents"] if isinstance(events, dict) else events
+    selft = self_times(events)
+    calls = collections.Counter(e["name"] for e in events if e.get("ph") == "X")
+    kernels = {n: t for n, t in selft.items() if n in where}
+    total = sum(kernels.values())
+    by_src, n_k, n_c = collections.Counter(), collections.Counter(), collections.Counter()
+    for n, t in kernels.items():
+        src = where[n].rsplit(":", 1)[0]
+        by_src[src] += t
+        n_k[src] += 1
+        n_c[src] += calls[n]
+    print(f"{args.lanes} lanes, {args.neurons} neurons: one update {wall:.2f} s; traced kernels' self time "
+          f"{total / 1e6:.2f} s of {len(events)} events ({len(kernels)} kernels)")
+    print("| source (file:function) | share of kernel time | kernels | calls |")
+    print("|---|---|---|---|")
+    for src, t in by_src.most_common(args.top):
+        print(f"| {src} | {100 * t / total:.1f} % | {n_k[src]} | {n_c[src]} |")
+    print("| (largest kernels) | | | |")
+    for n, t in sorted(kernels.items(), key=lambda kv: -kv[1])[:8]:
+        print(f"| {n} ({where[n]}) | {100 * t / total:.1f} % | 1 | {calls[n]} |")
+
+
+if __name__ == "__main__":
+    main()
