@@ -156,44 +156,44 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
         cost = cost + alpha * alpha * q2 + alpha * q1 + q0
         d0 = d0 + 2 * alpha * q2 + q1
         d1 = d1 + 2 * q2 + (q2 == 0) * mujoco.mjMINVAL
-        return (alpha, cost, d0, d1)
+        return _Point(alpha=alpha, cost=cost, d0=d0, d1=d1)
 
-    where = lambda c, a, b: tuple(jnp.where(c, x, y) for x, y in zip(a, b))
-    newton = lambda p: p[0] - p[2] / p[3]  # the minimum of the point's quadratic model
+    where = lambda c, a, b: _Point(*(jnp.where(c, x, y) for x, y in zip(a, b)))
+    newton = lambda p: p.alpha - p.d0 / p.d1  # the minimum of the point's quadratic model
     # the cost points run in loops with one `point` each in the code (less code to compile for
     # the kernels and the CPU; the same points and values as five written-out evaluations)
     like = jnp.zeros_like(smag)  # a per-lane zero (a block of lanes in a kernel)
     # p0 at step length 0, then lo at its Newton point
     p0, lo = _points_looped(point, 2, lambda k, ps: jnp.where(k == 0, 0.0, newton(ps[0])).astype(dtype), like)
-    rows_0 = jnp.maximum(p0[1] - quad_gauss[0], 0.0)
-    rows_2 = jnp.maximum(0.5 * p0[3] - quad_gauss[2], 0.0)
+    rows_0 = jnp.maximum(p0.cost - quad_gauss[0], 0.0)
+    rows_2 = jnp.maximum(0.5 * p0.d1 - quad_gauss[2], 0.0)
     dmag = 2.0 * jnp.sqrt(rows_0 * rows_2) + jnp.abs(quad_gauss[1])
     gtol_accept = jnp.maximum(gtol, 8 * jnp.finfo(dmag.dtype).eps * dmag)
-    lesser = lo[2] < p0[2]
+    lesser = lo.d0 < p0.d0
     hi, lo = where(lesser, p0, lo), where(lesser, lo, p0)
     swap = jnp.ones((), bool)
     in_bracket = lambda x, y: ((x < y) & (y < 0)) | ((x > y) & (y > 0))
     for _ in range(pm.ls_iterations):
-        run = swap & ~((jnp.abs(lo[2]) < gtol_accept) & (lo[1] < p0[1])) & ~((jnp.abs(hi[2]) < gtol_accept) & (hi[1] < p0[1]))
-        alphas = (newton(lo), newton(hi), 0.5 * (lo[0] + hi[0]))
+        run = swap & ~((jnp.abs(lo.d0) < gtol_accept) & (lo.cost < p0.cost)) & ~((jnp.abs(hi.d0) < gtol_accept) & (hi.cost < p0.cost))
+        alphas = (newton(lo), newton(hi), 0.5 * (lo.alpha + hi.alpha))
         pick = lambda k, _: jnp.where(k == 0, alphas[0], jnp.where(k == 1, alphas[1], alphas[2]))
         lo_next, hi_next, mid = _points_looped(point, 3, pick, like)
-        s1 = in_bracket(lo[2], lo_next[2])
+        s1 = in_bracket(lo.d0, lo_next.d0)
         nlo = where(s1, lo_next, lo)
-        s2 = in_bracket(nlo[2], mid[2])
+        s2 = in_bracket(nlo.d0, mid.d0)
         nlo = where(s2, mid, nlo)
-        s3 = in_bracket(nlo[2], hi_next[2])
+        s3 = in_bracket(nlo.d0, hi_next.d0)
         nlo = where(s3, hi_next, nlo)
-        s4 = in_bracket(hi[2], hi_next[2]) | ((hi[2] < 0) & (hi_next[2] > 0))
+        s4 = in_bracket(hi.d0, hi_next.d0) | ((hi.d0 < 0) & (hi_next.d0 > 0))
         nhi = where(s4, hi_next, hi)
-        s5 = in_bracket(nhi[2], mid[2])
+        s5 = in_bracket(nhi.d0, mid.d0)
         nhi = where(s5, mid, nhi)
-        s6 = in_bracket(nhi[2], lo_next[2])
+        s6 = in_bracket(nhi.d0, lo_next.d0)
         nhi = where(s6, lo_next, nhi)
         nswap = s1 | s2 | s3 | s4 | s5 | s6
         cand = (lo_next, hi_next, mid)
-        conv = [(jnp.abs(c[2]) < gtol_accept) & (c[1] < p0[1]) for c in cand]
-        costs = [jnp.where(cv, c[1], jnp.inf) for cv, c in zip(conv, cand)]
+        conv = [(jnp.abs(c.d0) < gtol_accept) & (c.cost < p0.cost) for c in cand]
+        costs = [jnp.where(cv, c.cost, jnp.inf) for cv, c in zip(conv, cand)]
         # argmin, first index on ties
         best = where((costs[1] < costs[0]) & (costs[1] <= costs[2]), cand[1], cand[0])
         best = where((costs[2] < costs[0]) & (costs[2] < costs[1]), cand[2], best)
@@ -201,8 +201,8 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
         nlo, nhi = where(done, best, nlo), where(done, best, nhi)
         nswap = nswap & ~done
         lo, hi, swap = where(run, nlo, lo), where(run, nhi, hi), jnp.where(run, nswap, swap)
-    improved = (lo[1] < p0[1]) | (hi[1] < p0[1])
-    alpha = jnp.where(lo[1] < hi[1], lo[0], hi[0]) * improved
+    improved = (lo.cost < p0.cost) | (hi.cost < p0.cost)
+    alpha = jnp.where(lo.cost < hi.cost, lo.alpha, hi.alpha) * improved
     qacc = axpy(alpha, search, ctx.qacc)
     ma = axpy(alpha, mv, ctx.Ma)
     jaref = [j + alpha * v for j, v in zip(ctx.jaref, jv)]
@@ -210,9 +210,9 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
     return dataclasses.replace(ctx, qacc=qacc, Ma=ma, jaref=jaref, cjaref=cjaref)
 
 
-def _as_lanes(p, like):
+def _as_lanes(p: "_Point", like) -> "_Point":
     """The values of `p` as per-lane arrays shaped and typed like `like` (a loop's carry)."""
-    return tuple(jnp.broadcast_to(jnp.asarray(v, like.dtype), like.shape) for v in p)
+    return _Point(*(jnp.broadcast_to(jnp.asarray(v, like.dtype), like.shape) for v in p))
 
 
 def _points_looped(point, n, alpha_of, like):
@@ -220,14 +220,24 @@ def _points_looped(point, n, alpha_of, like):
     `point`; `alpha_of` may read the points p_i, i < k, already in `ps`."""
     def body(k, ps):
         p = _as_lanes(point(alpha_of(k, ps)), like)
-        return tuple(tuple(jnp.where(k == i, a, b) for a, b in zip(p, ps[i])) for i in range(n))
+        return tuple(_Point(*(jnp.where(k == i, a, b) for a, b in zip(p, ps[i]))) for i in range(n))
 
-    return jax.lax.fori_loop(0, n, body, ((like,) * 4,) * n)
+    return jax.lax.fori_loop(0, n, body, (_Point(like, like, like, like),) * n)
 
 
 def _select(cond, new: _Ctx, old: _Ctx) -> _Ctx:
     """`new` where `cond`, else `old`, field by field."""
     return _Ctx(**{f.name: tree_where(cond, getattr(new, f.name), getattr(old, f.name)) for f in dataclasses.fields(_Ctx)})
+
+
+class _Point(NamedTuple):
+    """A line-search point: the step length and the cost with its first and second derivative
+    along the search direction there."""
+
+    alpha: jnp.ndarray
+    cost: jnp.ndarray
+    d0: jnp.ndarray  # d cost / d alpha
+    d1: jnp.ndarray  # d^2 cost / d alpha^2
 
 
 class _Warm(NamedTuple):
