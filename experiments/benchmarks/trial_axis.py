@@ -41,7 +41,7 @@ a, b = jax.block_until_ready(flat(flat0)), jax.block_until_ready(pairs(paired0))
 same = all(np.array_equal(np.asarray(x).reshape(-1), np.asarray(y).reshape(-1))
            for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
 print("states equal:", same)
-for name, f, s0 in [("flat (256,)", flat, flat0), ("pairs (128, 2)", pairs, paired0)] * 2:
+for name, f, s0 in [(f"flat ({L},)", flat, flat0), (f"pairs ({L // 2}, 2)", pairs, paired0)] * 2:
     t0 = time.perf_counter()
     jax.block_until_ready(f(s0))
     dt = time.perf_counter() - t0
