@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax.benchmarks.workload import LAUNCH, LAUNCH_SPEED_MPS, TRIALS, bench_run
+from airhockey_jax.benchmarks.workload import LAUNCH, LAUNCH_SPEED_MPS, TRIALS, bench_run, bench_trainer
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig
 from airhockey_jax.task.env import AirHockeyEnv, make_task
 
@@ -72,15 +72,7 @@ def bench_mujoco_rollout(lanes: int, n_steps: int, cfg: EnvConfig):
 def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     """Trainer throughput: lanes = seeds x trials_per_update of one condition, compiled with the
     sweep's XLA options for the platform (`runner.compiler_options`), so it times what a run runs."""
-    from airhockey_jax.running.runner import compiler_options
-    from airhockey_jax.train import conditions_pytree, make_train
-
-    run = bench_run(lanes, n_updates, n_neurons, overrides)
-    fns = make_train(run.train_config())
-    cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
-    keys = jax.random.split(jax.random.key(0), run.n_seeds)
-    state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
-    options = dict(compiler_options(run, jax.default_backend())) or None
+    fns, cond, state, options = bench_trainer(bench_run(lanes, n_updates, n_neurons, overrides))
     f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, n_updates)), donate_argnums=0, compiler_options=options)
     t0 = time.perf_counter()
     lowered = f.lower(state)  # tracing and lowering (JAX 0.11.2 compiles Pallas Triton kernels in compile())

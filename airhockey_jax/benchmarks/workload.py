@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import jax
+
 from airhockey_jax.config import AgentConfig, ConditionConfig, ConfigError, EnvConfig, RunConfig
 from airhockey_jax.running.experiment import build_run_config, compose
 
@@ -41,3 +43,16 @@ def bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw) ->
     return RunConfig(n_seeds=max(lanes // TRIALS, 1), n_episodes=TRIALS * n_updates,
                      chunk_episodes=TRIALS * n_updates, auto_reset=auto_reset, env=env, agent=agent,
                      conditions=(LAUNCH,), **kw)
+
+
+def bench_trainer(run: RunConfig):
+    """The trainer of `run` on its one condition, as the benchmarks time it: (trainer functions,
+    the condition, every seed's initial state, the sweep's XLA options for this platform)."""
+    from airhockey_jax.running.runner import compiler_options
+    from airhockey_jax.train import conditions_pytree, make_train
+
+    fns = make_train(run.train_config())
+    cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
+    keys = jax.random.split(jax.random.key(0), run.n_seeds)
+    state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
+    return fns, cond, state, dict(compiler_options(run, jax.default_backend())) or None

@@ -52,10 +52,8 @@ def parts(cfg) -> dict:
 def main() -> None:
     import jax
 
-    from airhockey_jax.config import TrainConfig
+    from airhockey_jax.config import RunConfig, TrainConfig
     from airhockey_jax.train import conditions_pytree, make_train
-
-    from airhockey_jax.config import RunConfig
 
     cond = jax.tree.map(lambda x: x[0], conditions_pytree(RunConfig()))
     cfg = TrainConfig(n_episodes=2)

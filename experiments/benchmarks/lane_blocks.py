@@ -19,9 +19,7 @@ import time
 import jax
 import numpy as np
 
-from airhockey_jax.benchmarks.workload import bench_run
-from airhockey_jax.running.runner import compiler_options
-from airhockey_jax.train import conditions_pytree, make_train
+from airhockey_jax.benchmarks.workload import bench_run, bench_trainer
 
 
 def blocked(fn, block: int):
@@ -47,11 +45,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=2)
     args = ap.parse_args()
     run = bench_run(args.lanes, args.updates, args.neurons)
-    fns = make_train(run.train_config())
-    cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
-    keys = jax.random.split(jax.random.key(0), run.n_seeds)
-    state0 = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
-    options = dict(compiler_options(run, jax.default_backend())) or None
+    fns, cond, state0, options = bench_trainer(run)
     seeds = run.n_seeds
     progs, rows = {}, {}
     for b in args.blocks:

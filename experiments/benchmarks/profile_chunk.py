@@ -24,9 +24,7 @@ import time
 
 import jax
 
-from airhockey_jax.benchmarks.workload import bench_run
-from airhockey_jax.running.runner import compiler_options
-from airhockey_jax.train import conditions_pytree, make_train
+from airhockey_jax.benchmarks.workload import bench_run, bench_trainer
 
 
 def frames_of(hlo: str) -> dict:
@@ -52,21 +50,22 @@ def self_times(events: list) -> collections.Counter:
         if e.get("ph") == "X":
             by_thread[(e["pid"], e["tid"])].append(e)
     out = collections.Counter()
+
+    def close(stack):  # the innermost open event ends: its self time, and its time to its parent
+        _, name, child, dur = stack.pop()
+        out[name] += dur - child
+        if stack:
+            stack[-1][2] += dur
+
     for evs in by_thread.values():
         evs.sort(key=lambda e: (e["ts"], -e.get("dur", 0)))
-        stack = []  # [end, name, child time]
+        stack = []  # [end, name, child time, duration]
         for e in evs:
             while stack and stack[-1][0] <= e["ts"]:
-                end, name, child, dur = stack.pop()
-                out[name] += dur - child
-                if stack:
-                    stack[-1][2] += dur
+                close(stack)
             stack.append([e["ts"] + e.get("dur", 0), e["name"], 0, e.get("dur", 0)])
         while stack:
-            end, name, child, dur = stack.pop()
-            out[name] += dur - child
-            if stack:
-                stack[-1][2] += dur
+            close(stack)
     return out
 
 
@@ -76,12 +75,7 @@ def main() -> None:
     ap.add_argument("--neurons", type=int, default=1020)
     ap.add_argument("--top", type=int, default=20)
     args = ap.parse_args()
-    run = bench_run(args.lanes, 1, args.neurons)
-    fns = make_train(run.train_config())
-    cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
-    keys = jax.random.split(jax.random.key(0), run.n_seeds)
-    state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
-    options = dict(compiler_options(run, jax.default_backend())) or None
+    fns, cond, state, options = bench_trainer(bench_run(args.lanes, 1, args.neurons))
     f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, 1)), compiler_options=options)
     compiled = f.lower(state).compile()
     jax.block_until_ready(compiled(state))
