@@ -40,7 +40,7 @@ from airhockey_jax.agent import reservoir as res
 from airhockey_jax.agent import sensor as sensor_lib
 from airhockey_jax.agent.agent import Agent, AgentState
 from airhockey_jax.config import RunConfig, TrainConfig, readout_of
-from airhockey_jax.task.env import AirHockeyEnv, Episode, TaskParams, Transition, loop_step, make_task
+from airhockey_jax.task.env import AirHockeyEnv, Episode, TaskParams, Transition, loop_step, make_task, start
 from airhockey_jax.tree import tree_where
 
 
@@ -193,7 +193,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         learner = Learner(history=sensor_lib.reset(obs, cfg.sensor),
                           agent=agent.reset(obs, reservoir, condition.encoder, window_keys),
                           rule=ro.RuleState.start(weights), tally=Tally.start())
-        carry = Trial(episode=Episode(env=env_state, obs=obs, ended=jnp.zeros((), bool)), learner=learner)
+        carry = Trial(episode=start(env, env_state, obs), learner=learner)
         return vary_with(carry, jax.random.key_data(k_steps)[0]), k_steps
 
     def loop_body(k_steps, weights, reservoir: res.ReservoirParams, condition: Condition, greedy=False):
@@ -252,11 +252,11 @@ def make_train(cfg: TrainConfig) -> TrainFns:
 
     def run_auto_reset(state: TrainState, condition: Condition, n_updates: int):
         k = ocfg.trials_per_update
-        start = jax.vmap(trial_start, (0, None, None, None))
+        start_trials = jax.vmap(trial_start, (0, None, None, None))
 
         def new_pair(st):
             key, keys = trial_keys(st)
-            trials, k_steps = start(keys, condition, st.weights, st.reservoir)
+            trials, k_steps = start_trials(keys, condition, st.weights, st.reservoir)
             return Pair(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
 
         zeros = lambda dt: jnp.zeros((n_updates, k), dt)

@@ -123,7 +123,7 @@ def make_train(env_cfg: EnvConfig, cfg: MlpBaselineConfig, readout: ReadoutConfi
         """One trial with fixed parameters through the episode loop (`task.env.rollout`):
         (Tally, (G, sum_t g^t), (transitions, decisions) stacked over steps)."""
         k_reset, k_steps = jax.random.split(key)
-        _, env_state = env.reset(k_reset, condition.task)
+        obs, env_state = env.reset(k_reset, condition.task)
         zeros = jax.tree.map(jnp.zeros_like, params)
 
         def act(lr: MlpTrial, ep: Episode, t):
@@ -140,7 +140,7 @@ def make_train(env_cfg: EnvConfig, cfg: MlpBaselineConfig, readout: ReadoutConfi
                             g_sum=jax.tree.map(jnp.add, lr.g_sum, g),
                             tally=lr.tally.count(t, tr, jnp.exp(d.logp[1])))
 
-        _, last, (tr, d) = rollout(env, start(env, env_state), act, learn,
+        _, last, (tr, d) = rollout(env, start(env, env_state, obs), act, learn,
                                    MlpTrial(trace=zeros, G=zeros, g_sum=zeros, tally=Tally.start()), n_steps=n_steps)
         return last.tally, (last.G, last.g_sum), (tr, d)
 

@@ -3,7 +3,7 @@
     env = AirHockeyEnv(EnvConfig())
     obs, state = env.reset(key, task)
     obs, state, reward, done, info = env.step(state, action, task)
-    traj = rollout(env, start(env, state), act, learn, carry0, task)   # one episode loop for all
+    episode, carry, (transitions, auxes) = rollout(env, start(env, state), act, learn, carry0, task)  # the loop
 
 `state` (`EnvState`) and `task` (`TaskParams`) are pytrees, so both functions `vmap` over a
 batch of lanes and over conditions. One `step` is one 50 Hz control step: the action
@@ -244,9 +244,11 @@ class Transition:
     qvel_arm: jnp.ndarray  # (3,) joint velocities, rad/s
 
 
-def start(env: AirHockeyEnv, state: EnvState) -> Episode:
-    """An episode's carry at its start from `state` (`env.reset` / `env.reset_to`)."""
-    return Episode(env=state, obs=env.observation(state), ended=jnp.zeros((), bool))
+def start(env: AirHockeyEnv, state: EnvState, obs=None) -> Episode:
+    """An episode's carry at its start from `state` (`env.reset` / `env.reset_to`); `obs`: its
+    observation, where the caller has it from the reset."""
+    obs = env.observation(state) if obs is None else obs
+    return Episode(env=state, obs=obs, ended=jnp.zeros((), bool))
 
 
 def step(env: AirHockeyEnv, ep: Episode, action, task: TaskParams | None = None):
