@@ -508,7 +508,19 @@ class RunConfig:
     # non-empty: `experiment.expand_variants` replaces the conditions by conditions x variants
     # (variant-major), each named `<condition>@<variant>`, and empties this
     readout_variants: Tuple[ReadoutVariant, ...] = ()
-    n_devices: int = 0  # devices to shard the lanes over; 0 = all visible (results do not depend on it)
+    # devices to shard the lanes over; 0 = as many of the visible ones as divide the lanes. On a GPU
+    # results do not depend on it; on the CPU a lane's float rounding depends on how many lanes
+    # share its device's program (see cpu_devices)
+    n_devices: int = 0
+    # host devices the CPU is split into when the sweep runs there (JAX's jax_num_cpu_devices, set
+    # at start-up; XLA_FLAGS's --xla_force_host_platform_device_count takes precedence): each device
+    # runs its share of the lanes as its own program, so two cores run two streams of kernels
+    # instead of one stream of mostly small ones (the smoke job 1.27x, 256 lanes x 1020 neurons
+    # 1.5x on 2 cores; experiments/benchmarks/README.md). 1 = one device. A result key: LLVM's fused
+    # multiply-adds differ between vectorised and scalar loops, so a lane's returns differ to float
+    # rounding with the lanes that share its program (successes and lengths of the smoke job
+    # equal). No effect on a GPU
+    cpu_devices: int = 2
     distributed: DistributedConfig = DistributedConfig()
     # JAX's persistent compilation cache for the sweep's programs (None: off). Same results;
     # a rerun, a resume or a run that differs only in values (seed, condition values,
@@ -539,6 +551,8 @@ class RunConfig:
         self.mlp.validate()
         if self.n_devices < 0:
             raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
+        if self.cpu_devices < 1:
+            raise ConfigError(f"cpu_devices must be >= 1, got {self.cpu_devices}")
         if not 0 <= self.seed < 2**32:  # JAX keys hold 32 bits of an integer seed: larger ones alias
             raise ConfigError(f"seed must be in [0, 2**32), got {self.seed}")
         for name in ("n_seeds", "eval_episodes"):

@@ -42,6 +42,7 @@ from airhockey_jax.running.runner import (
     layout,
     quiet_libraries,
     use_compilation_cache,
+    use_cpu_devices,
 )
 
 
@@ -255,6 +256,7 @@ def main(argv=None) -> None:
     quiet_libraries()
     try:
         data, out_dir = compose(argv)
+        use_cpu_devices(data.get("cpu_devices"))  # before build_run_config starts JAX's backend
         run = build_run_config(data)
     except ConfigError as e:
         print(f"configuration error: {e}", file=sys.stderr)

@@ -29,6 +29,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         ({"conditions": [{"name": "c", "heading_deg": float("nan")}]}, r"conditions\[0\]\.heading_deg must be a finite"),
         ({"conditions": [{"name": "c", "speed_max_mps": float("inf")}]}, "speed_max_mps must be a finite"),
         ({"compilation_cache_dir": __file__}, "is a file, not a directory"),
+        ({"cpu_devices": 0}, "cpu_devices must be >= 1"),
         ({"agent": {"readout": {"learning_rate": "fast"}}}, "learning_rate must be a number"),
         ({"agent": {"readout": {"optimizer": "rmsprop"}}}, "optimizer"),
         ({"conditions": [{"name": "bad", "speed_min_mps": 2.0, "speed_max_mps": 1.0}]}, "min > max"),

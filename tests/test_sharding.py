@@ -25,6 +25,8 @@ SCRIPT = textwrap.dedent(
     four = dataclasses.replace(tiny_run(), n_devices=4)
     r = Runner(four)
     assert len(r.conditions.task.x_m.sharding.device_set) == 4  # the lanes really are spread
+    # n_devices=0: the most of the 4 devices that the lanes divide over (2 x 3 = 6 lanes: 3)
+    assert Runner(dataclasses.replace(tiny_run(), n_seeds=3)).mesh.size == 3
     execute(one, sys.argv[1], log=lambda s: None)
     execute(four, sys.argv[2], log=lambda s: None, runner=r)
     """

@@ -15,7 +15,8 @@ from airhockey_jax.benchmarks.record import meta as _meta
 from airhockey_jax.benchmarks.record import write_json as _write_json
 from airhockey_jax.benchmarks.throughput import bench_agent, bench_mjx_env, bench_mujoco_rollout, bench_scaling
 from airhockey_jax.benchmarks.workload import PAPER_LANES, TRIALS, apply_overrides, paper_estimate_s
-from airhockey_jax.config import ConfigError
+from airhockey_jax.config import ConfigError, RunConfig
+from airhockey_jax.running.runner import use_cpu_devices
 
 
 def _main_kernels(args):
@@ -50,7 +51,12 @@ def main(argv=None):
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env/agent config override")
     ap.add_argument("--only", type=int, nargs="+", default=None, help="levers/kernels mode: variant indices to run")
     ap.add_argument("--lanes-per-device", type=int, default=160, help="scaling mode: trial lanes per device")
+    ap.add_argument("--cpu-devices", type=int, default=RunConfig.cpu_devices,
+                    help="host devices the CPU is split into, as the sweep's cpu_devices (default %(default)s)")
     args = ap.parse_args(argv)
+    if args.cpu_devices < 1:
+        ap.error("--cpu-devices must be >= 1")
+    use_cpu_devices(args.cpu_devices)  # before anything starts JAX's backend
     try:
         env_cfg = apply_overrides(args.set)[0]  # bad keys fail here, before any compile
     except ConfigError as e:

@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from airhockey_jax.benchmarks.workload import LAUNCH, LAUNCH_SPEED_MPS, TRIALS, bench_run, bench_trainer
+from airhockey_jax.benchmarks.workload import LAUNCH, LAUNCH_SPEED_MPS, TRIALS, bench_run
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig
 from airhockey_jax.task.env import AirHockeyEnv, make_task
 
@@ -70,24 +70,27 @@ def bench_mujoco_rollout(lanes: int, n_steps: int, cfg: EnvConfig):
 
 
 def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
-    """Trainer throughput: lanes = seeds x trials_per_update of one condition, compiled with the
-    sweep's XLA options for the platform (`runner.compiler_options`), so it times what a run runs."""
-    fns, cond, state, options = bench_trainer(bench_run(lanes, n_updates, n_neurons, overrides))
-    f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, n_updates)), donate_argnums=0, compiler_options=options)
+    """Trainer throughput of the sweep's own program (`runner.Runner`: the lanes sharded over the
+    visible devices as the sweep shards them, the sweep's XLA options for the platform), so it
+    times what a run runs: lanes = seeds x trials_per_update of one condition."""
+    from airhockey_jax.running.runner import Runner
+
+    runner = Runner(bench_run(lanes, n_updates, n_neurons, overrides))
+    state, conds = runner.init(runner.keys, runner.conditions), runner.conditions
     t0 = time.perf_counter()
-    lowered = f.lower(state)  # tracing and lowering (JAX 0.11.2 compiles Pallas Triton kernels in compile())
+    lowered = runner.run_chunk.lower(state, conds)  # tracing and lowering (JAX 0.11.2 compiles Pallas Triton kernels in compile())
     lower_s = time.perf_counter() - t0
     f = lowered.compile()
     compile_s = time.perf_counter() - t0  # lowering and XLA's compile together
     t0 = time.perf_counter()
-    state, _ = f(state)  # the first call also loads (Warp backend: compiles) the physics kernels
+    state, _ = f(state, conds)  # the first call also loads (Warp backend: compiles) the physics kernels
     jax.block_until_ready(state)
     first_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    state, m = f(state)
+    state, m = f(state, conds)
     jax.block_until_ready(m)
     dt = time.perf_counter() - t0
-    steps = int(np.asarray(m["length"]).sum())  # control steps of the episodes (not padding)
+    steps = int(np.asarray(jax.device_get(m["length"])).sum())  # control steps of the episodes (not padding)
     return steps / dt, compile_s, dt / n_updates, first_s, lower_s
 
 

@@ -143,12 +143,12 @@ class Runner:
         self.run = run
         C, S = len(run.conditions), run.n_seeds
         self.n_lanes = C * S
-        devices = jax.devices() if run.n_devices == 0 else jax.devices()[: run.n_devices]
         if run.n_devices > len(jax.devices()):
             raise ConfigError(f"n_devices={run.n_devices} but only {len(jax.devices())} device(s) are visible")
+        devices = jax.devices()[: run.n_devices or lane_devices(self.n_lanes, len(jax.devices()))]
         if self.n_lanes % len(devices):
             raise ConfigError(f"{C} condition(s) x {S} seed(s) = {self.n_lanes} lanes do not divide over "
-                              f"{len(devices)} devices; change n_seeds or set n_devices")
+                              f"{len(devices)} devices; change n_seeds or n_devices (0: the most devices the lanes divide over)")
         self.updates_per_chunk = run.chunk_episodes // run.agent.readout.trials_per_update
         programs = _programs(run.train_config(), self.updates_per_chunk, run.eval_episodes, tuple(devices),
                              compiler_options(run, devices[0].platform))
@@ -213,8 +213,9 @@ def estimated_bytes_per_device(run: RunConfig) -> int:
     k = run.agent.readout.trials_per_update
     window = run.agent.reservoir.window_steps(run.env.control_dt_s)
     per_lane = 4 * (n * 6 * run.agent.encoder.n_per_variable + k * (2 * 6 * n + window * n))
-    n_devices = run.n_devices or jax.device_count()
-    return per_lane * -(-len(run.conditions) * run.n_seeds // n_devices)
+    lanes = len(run.conditions) * run.n_seeds
+    n_devices = run.n_devices or lane_devices(lanes, jax.device_count())
+    return per_lane * -(-lanes // n_devices)
 
 
 def device_memory_bytes() -> int | None:
@@ -242,6 +243,25 @@ def check_memory(run: RunConfig) -> None:
                           f"{need / 2**30:.1f} GiB per device, more than {MEMORY_SHARE:.0%} of its "
                           f"{have / 2**30:.1f} GiB (the rest is for XLA's temporaries, the compiler and the "
                           "process); run fewer seeds or conditions, or spread them over more devices")
+
+
+def lane_devices(n_lanes: int, visible: int) -> int:
+    """`n_devices=0`: the most of the `visible` devices that `n_lanes` lanes divide over."""
+    return max(d for d in range(1, visible + 1) if n_lanes % d == 0)
+
+
+def use_cpu_devices(n) -> None:
+    """Split the CPU into n host devices (`jax_num_cpu_devices`; `RunConfig.cpu_devices`), unless
+    XLA_FLAGS forces a count. A process-wide JAX setting that only holds before JAX's backend
+    starts: the command-line entry points call it first, with the value as composed (a value
+    that is not an integer >= 1 is left to the config's validation to refuse); in a process
+    whose backend has already started (a caller that ran JAX before) the devices stay as they are."""
+    if type(n) is not int or n < 1 or "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""):
+        return
+    try:
+        jax.config.update("jax_num_cpu_devices", n)
+    except RuntimeError:  # the backend has started
+        pass
 
 
 def use_compilation_cache(run: RunConfig) -> None:
