@@ -46,8 +46,9 @@ def bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw) ->
 
 
 def bench_trainer(run: RunConfig):
-    """The trainer of `run` on its one condition, as the benchmarks time it: (trainer functions,
-    the condition, every seed's initial state, the sweep's XLA options for this platform)."""
+    """The trainer of `run` on its one condition, one device, as the profiling and lever scripts of
+    experiments/benchmarks/ time it: (trainer functions, the condition, every seed's initial
+    state, the sweep's XLA options for this platform)."""
     from airhockey_jax.running.runner import compiler_options
     from airhockey_jax.train import conditions_pytree, make_train
 
