@@ -515,11 +515,10 @@ class RunConfig:
     # host devices the CPU is split into when the sweep runs there (JAX's jax_num_cpu_devices, set
     # at start-up; XLA_FLAGS's --xla_force_host_platform_device_count takes precedence): each device
     # runs its share of the lanes as its own program, so two cores run two streams of kernels
-    # instead of one stream of mostly small ones (the smoke job 1.27x, 256 lanes x 1020 neurons
-    # 1.5x on 2 cores; experiments/benchmarks/README.md). 1 = one device. A result key: LLVM's fused
-    # multiply-adds differ between vectorised and scalar loops, so a lane's returns differ to float
-    # rounding with the lanes that share its program (successes and lengths of the smoke job
-    # equal). No effect on a GPU
+    # instead of one stream of mostly small ones (timings: experiments/benchmarks/README.md).
+    # 1 = one device. A result key: LLVM's fused multiply-adds differ between vectorised and
+    # scalar loops, so a lane's returns differ to float rounding with the lanes that share its
+    # program. No effect on a GPU
     cpu_devices: int = 2
     distributed: DistributedConfig = DistributedConfig()
     # JAX's persistent compilation cache for the sweep's programs (None: off). Same results;
