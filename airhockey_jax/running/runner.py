@@ -145,7 +145,7 @@ class Runner:
         self.n_lanes = C * S
         if run.n_devices > len(jax.devices()):
             raise ConfigError(f"n_devices={run.n_devices} but only {len(jax.devices())} device(s) are visible")
-        devices = jax.devices()[: run.n_devices or lane_devices(self.n_lanes, len(jax.devices()))]
+        devices = jax.devices()[: mesh_size(run, len(jax.devices()))]
         if self.n_lanes % len(devices):
             raise ConfigError(f"{C} condition(s) x {S} seed(s) = {self.n_lanes} lanes do not divide over "
                               f"{len(devices)} devices; change n_seeds or n_devices (0: the most devices the lanes divide over)")
@@ -213,9 +213,7 @@ def estimated_bytes_per_device(run: RunConfig) -> int:
     k = run.agent.readout.trials_per_update
     window = run.agent.reservoir.window_steps(run.env.control_dt_s)
     per_lane = 4 * (n * 6 * run.agent.encoder.n_per_variable + k * (2 * 6 * n + window * n))
-    lanes = len(run.conditions) * run.n_seeds
-    n_devices = run.n_devices or lane_devices(lanes, jax.device_count())
-    return per_lane * -(-lanes // n_devices)
+    return per_lane * -(-len(run.conditions) * run.n_seeds // mesh_size(run, jax.device_count()))
 
 
 def device_memory_bytes() -> int | None:
@@ -245,9 +243,11 @@ def check_memory(run: RunConfig) -> None:
                           "process); run fewer seeds or conditions, or spread them over more devices")
 
 
-def lane_devices(n_lanes: int, visible: int) -> int:
-    """`n_devices=0`: the most of the `visible` devices that `n_lanes` lanes divide over."""
-    return max(d for d in range(1, visible + 1) if n_lanes % d == 0)
+def mesh_size(run: RunConfig, visible: int) -> int:
+    """The devices the lanes are sharded over: `run.n_devices`, or for 0 the most of the `visible`
+    ones that the lanes (conditions x seeds) divide over."""
+    lanes = len(run.conditions) * run.n_seeds
+    return run.n_devices or max(d for d in range(1, visible + 1) if lanes % d == 0)
 
 
 def use_cpu_devices(n) -> None:
