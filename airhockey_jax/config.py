@@ -242,6 +242,7 @@ class EncoderConfig:
 
 
 RESERVOIR_MODELS = ("adex", "rate", "none")  # the names of agent.WINDOWS
+WINDOW_FORMS = ("scan", "fused", "auto")  # reservoir.window_form: how run_window runs the time loop
 
 
 @dataclasses.dataclass(frozen=True)
@@ -275,13 +276,23 @@ class ReservoirConfig:
     # control windows the reservoir and the readout filter run on an episode's first observation
     # before its first action (0: both start at rest, as the paper's per-episode reset reads)
     preroll_windows: int = 0
-    scan_unroll: int = 20  # time steps per loop iteration on the accelerator (speed only, same result)
+    scan_unroll: int = 20  # time steps per loop iteration of window_form=scan (speed only, same result)
+    # the window's time loop (speed only, the same numbers): "scan" (lax.scan, scan_unroll steps
+    # an iteration), "fused" (the steps written out, all of the window's outputs from one XLA
+    # kernel: reservoir.fused_steps) or "auto" (fused on the CPU, where it is faster, else scan;
+    # run_window chooses, so a run's recorded config keeps "auto")
+    window_form: str = "auto"
     # "adex": the DYNAP-SE reservoir above. "none": no reservoir, the readout reads the encoder's
     # spike trains (their window counts) directly, the "does the reservoir matter?" baseline;
     # n_neurons must then be the encoder's 6 x n_per_variable. "rate": the same units, synapses
     # and mismatch without spikes (reservoir.rate_window: each unit's LIF rate of its synaptic
     # drive, summed over the window), the non-spiking random-feature baseline
     model: str = "adex"
+
+    def resolve(self, platform: str) -> "ReservoirConfig":
+        """The config with its "auto" window form chosen for a JAX platform: fused on the CPU, else scan."""
+        form = ("fused" if platform == "cpu" else "scan") if self.window_form == "auto" else self.window_form
+        return dataclasses.replace(self, window_form=form)
 
     def window_steps(self, control_dt_s: float) -> int:
         """Reservoir steps (of dt_ms) in one control step of control_dt_s seconds."""
@@ -299,6 +310,7 @@ class ReservoirConfig:
               "reservoir.refractory_ms, mismatch_cv and noise_pA must be >= 0")
         check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
         check(self.scan_unroll >= 1, "reservoir.scan_unroll must be >= 1")
+        check(self.window_form in WINDOW_FORMS, f"reservoir.window_form must be one of {WINDOW_FORMS}, got {self.window_form!r}")
         check(self.preroll_windows >= 0, f"reservoir.preroll_windows must be >= 0, got {self.preroll_windows}")
         check(self.model in RESERVOIR_MODELS, f"reservoir.model must be one of {RESERVOIR_MODELS}, got {self.model!r}")
 

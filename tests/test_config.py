@@ -11,7 +11,7 @@ import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
 import pytest
 import yaml
 
-from airhockey_jax.config import ConfigError, EnvConfig, RunConfig, readout_of
+from airhockey_jax.config import ConfigError, EnvConfig, ReservoirConfig, RunConfig, readout_of
 from airhockey_jax.running.experiment import build_run_config, compose, to_dict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -75,6 +75,18 @@ def test_hydra_defaults_are_the_dataclasses():
     # the run records its machine's physics choice and the cache directory as an absolute path
     assert build_run_config(compose([])[0]) == dataclasses.replace(defaults, env=defaults.env.resolve(
         jax.default_backend()), compilation_cache_dir=os.path.abspath(defaults.compilation_cache_dir))
+
+
+def test_reservoir_window_form_chosen_by_platform():
+    auto = ReservoirConfig()
+    assert (auto.resolve("cpu").window_form, auto.resolve("gpu").window_form) == ("fused", "scan")
+    explicit = dataclasses.replace(auto, window_form="scan")
+    assert explicit.resolve("cpu") == explicit
+    with pytest.raises(ConfigError, match="window_form"):
+        dataclasses.replace(auto, window_form="loop").validate()
+    # the forms give the same numbers, so the recorded config keeps "auto" (runs recorded before
+    # the option existed compare equal to it)
+    assert build_run_config(to_dict(RunConfig())).agent.reservoir.window_form == "auto"
 
 
 def test_default_physics_is_planar_its_kernel_chosen_by_platform():

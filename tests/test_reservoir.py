@@ -80,6 +80,22 @@ def test_noise_option():
     np.testing.assert_array_equal(a, np.asarray(f(jax.random.key(1))))
 
 
+def test_fused_window_form_gives_the_scan_form_s_numbers():
+    """window_form=fused (the steps written out, one kernel a block of scan_unroll steps) computes
+    what the scan computes, bit for bit: states and counts of a noisy, spiking, refractory
+    window of one block, and of 47 steps (two blocks of 20 and a rest of 7)."""
+    cfg = ReservoirConfig(n_neurons=40, noise_pA=100.0, weight_pA=300.0)
+    p = res.init_params(jax.random.key(0), cfg, 60)
+    for n_steps in (20, 47):
+        spikes = (jax.random.uniform(jax.random.key(n_steps), (n_steps, 60)) < 0.3).astype(jnp.float32)
+        run = lambda form: jax.jit(lambda k: res.run_window(
+            res.init_state(cfg), spikes, p, dataclasses.replace(cfg, window_form=form), k))(jax.random.key(1))
+        scan, fused = run("scan"), run("fused")
+        assert float(scan[1].sum()) > n_steps and float(scan[1].max()) >= 2  # neurons spike, some more than once
+        for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(fused)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 def test_partition_connectivity_splits_fan_in_connections_over_distinct_inputs():
     """`connectivity=partition` (the Pong predecessor's `set_all_to_all`): multiplicities 1..4
     drawn until the 8 connections are used, each on its own generator: every neuron's total

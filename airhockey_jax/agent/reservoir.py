@@ -126,25 +126,70 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
     """Integrate one control window: in_spikes (T, n_inputs) -> (state, spike counts (N,)).
 
     The input synapses are linear, so the window's input currents are one (T, n_inputs) x
-    (n_inputs, N) product before the time loop; the loop (unrolled `cfg.scan_unroll` steps at a
-    time) then holds only the element-wise neuron dynamics.
+    (n_inputs, N) product before the time loop, which then holds only the element-wise neuron
+    dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps at a time
+    (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll` steps
+    (`"fused"`: one XLA kernel a block; the window of a control step is one block). The two
+    forms give the same numbers.
     """
     n_steps = in_spikes.shape[0]
     input_pA = in_spikes @ params.w_in_pA.T
-    if cfg.noise_pA > 0.0:
-        noise = cfg.noise_pA * jax.random.normal(key, (n_steps, cfg.n_neurons))
-    else:
-        noise = jnp.zeros((n_steps, 1))
-
+    noise = cfg.noise_pA * jax.random.normal(key, (n_steps, cfg.n_neurons)) if cfg.noise_pA > 0.0 else None
     factors = step_factors(params, cfg)
+    if cfg.resolve(jax.default_backend()).window_form == "scan":
+        def body(s, xs):
+            i_in, nz = xs
+            return neuron_step(s, i_in, params, cfg, nz, factors)
 
-    def body(s, xs):
-        i_in, nz = xs
-        s, spk = neuron_step(s, i_in, params, cfg, nz, factors)
-        return s, spk
+        xs = (input_pA, jnp.zeros((n_steps, 1)) if noise is None else noise)
+        state, spikes = jax.lax.scan(body, state, xs, unroll=cfg.scan_unroll)
+        return state, spikes.sum(0)
 
-    state, spikes = jax.lax.scan(body, state, (input_pA, noise), unroll=cfg.scan_unroll)
-    return state, spikes.sum(0)
+    block = min(cfg.scan_unroll, n_steps)
+    n_blocks, rest = divmod(n_steps, block)
+    steps = lambda s, xs: fused_steps(s, xs[0], xs[1], params, cfg, factors)
+    blocks = lambda x, a, b: None if x is None else x[a:b].reshape((-1, block) + x.shape[1:])
+    xs = (blocks(input_pA, 0, n_blocks * block), blocks(noise, 0, n_blocks * block))
+    if n_blocks == 1:
+        state, counts = steps(state, jax.tree.map(lambda x: x[0], xs))
+    else:
+        state, counts = jax.lax.scan(steps, state, xs)
+        counts = counts.sum(0)
+    if rest:
+        state, tail = steps(state, (input_pA[-rest:], None if noise is None else noise[-rest:]))
+        counts = counts + tail
+    return state, counts
+
+
+def fused_steps(state: NeuronState, input_pA, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,
+                factors: StepFactors):
+    """`neuron_step` over input_pA's T steps (noise_pA (T, N) or None), written out so that XLA's
+    CPU compiler emits the window as one loop over the neurons: -> (state, spike counts (N,)).
+
+    Left to itself, XLA gives each of the window's five outputs (four currents, the counts) its
+    own kernel, each recomputing the steps' shared arithmetic, and stores every step's sigmoid
+    (an exp and a division, which it does not recompute). A reduction is the one operation whose
+    single kernel returns several arrays: the steps run on two copies of every neuron (a
+    broadcast, which the compiled loop computes once), and a reduction over the copies that keeps
+    the first returns all five outputs of that one loop.
+    """
+    two = lambda x: jnp.broadcast_to(x, (2,) + jnp.shape(x))
+    s, p, f = (jax.tree.map(two, tree) for tree in (state, params, factors))
+    counts = jnp.zeros((2, cfg.n_neurons))
+    for t in range(input_pA.shape[0]):
+        s, spikes = neuron_step(s, two(input_pA[t]), p, cfg, 0.0 if noise_pA is None else two(noise_pA[t]), f)
+        counts = counts + spikes
+    outputs = (s.i_mem_pA, s.i_syn_pA, s.i_ahp_pA, s.refractory_left_ms, counts)
+    first = jax.lax.broadcasted_iota(jnp.int32, counts.shape, 0) == 0
+    operands = tuple(jnp.where(first, x, 0.0) for x in outputs) + (first.astype(jnp.float32),)
+
+    def keep_first(a, b):  # the operand flagged 1 wins over 0 and the initial -1, in any order
+        take = b[-1] > a[-1]
+        return tuple(jnp.where(take, y, x) for x, y in zip(a, b))
+
+    init = (jnp.float32(0.0),) * len(outputs) + (jnp.float32(-1.0),)
+    i_mem, i_syn, i_ahp, refractory, counts = jax.lax.reduce(operands, init, keep_first, (0,))[:-1]
+    return NeuronState(i_mem_pA=i_mem, i_syn_pA=i_syn, i_ahp_pA=i_ahp, refractory_left_ms=refractory), counts
 
 
 def lif_rate_per_ms(drive_pA, params: ReservoirParams, dt_ms: float = 1.0):
