@@ -155,6 +155,9 @@ class RewardConfig:
     step_penalty: float = -0.1
 
 
+PLANAR_KERNELS = ("auto", "xla", "xla_grouped", "substep", "control_step")  # EnvConfig.planar_kernel
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     table: TableConfig = TableConfig()
@@ -170,16 +173,18 @@ class EnvConfig:
     # experiments/benchmarks/), "jax" (MJX's JAX pipeline) or "warp" (MJX's MuJoCo Warp
     # kernels, package warp-lang)
     mjx_impl: str = "planar"
-    # planar physics as: "xla" (elementwise XLA ops), Pallas kernels over all lanes, one a
-    # "substep" or one a "control_step" (the controller and all substeps; on a CPU kernels run in
-    # Pallas's slow interpreter, for tests), or "auto" (control_step on a GPU, else xla)
+    # planar physics as: "xla" (elementwise XLA ops), "xla_grouped" (the same, the solver's
+    # warm-start contexts and line-search points each computed by one XLA kernel: faster on the
+    # CPU, the same arithmetic to float rounding), Pallas kernels over all lanes, one a "substep"
+    # or one a "control_step" (the controller and all substeps; on a CPU kernels run in Pallas's
+    # slow interpreter, for tests), or "auto" (control_step on a GPU, else xla_grouped)
     planar_kernel: str = "auto"
     warp_max_lanes: int = 8192  # Warp backend: lanes one program may run (its contact pool's size)
 
     def resolve(self, platform: str) -> "EnvConfig":
         """The config with its "auto" choice made for a JAX platform ("gpu", "cpu", ...):
-        planar_kernel control_step on a GPU, else xla."""
-        kernel = ("control_step" if platform == "gpu" else "xla") if self.planar_kernel == "auto" else self.planar_kernel
+        planar_kernel control_step on a GPU, else xla_grouped."""
+        kernel = ("control_step" if platform == "gpu" else "xla_grouped") if self.planar_kernel == "auto" else self.planar_kernel
         return dataclasses.replace(self, planar_kernel=kernel)
 
     @property
@@ -198,8 +203,7 @@ class EnvConfig:
         check(self.substep_unroll >= 1, "substep_unroll must be >= 1")
         check(self.mjx_impl != "planar" or self.table.fuse_static_bodies,
               "mjx_impl=planar is written for the fused body tree: env.table.fuse_static_bodies=false needs mjx_impl=jax")
-        check(self.planar_kernel in ("auto", "xla", "substep", "control_step"),
-              f"planar_kernel must be 'auto', 'xla', 'substep' or 'control_step', got {self.planar_kernel!r}")
+        check(self.planar_kernel in PLANAR_KERNELS, f"planar_kernel must be one of {PLANAR_KERNELS}, got {self.planar_kernel!r}")
         check(self.warp_max_lanes >= 1, f"warp_max_lanes must be >= 1, got {self.warp_max_lanes}")
         check(self.time_limit_s > 0, f"time_limit_s must be positive, got {self.time_limit_s}")
         check(self.max_steps >= 1, "time_limit_s is shorter than one control step")

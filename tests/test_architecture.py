@@ -14,7 +14,7 @@ PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 # room -> floor: an import may go to the same floor or below, never above
 FLOORS = {
-    "config": 0, "tree": 0,  # the schema, standard library only; pytree helpers
+    "config": 0, "tree": 0, "one_kernel": 0,  # the schema, standard library only; pytree helpers; XLA kernel grouping
     "physics": 1,  # the table's model, its geometry, the arm and the backends
     "agent": 2, "task": 2,  # encoder / reservoir / readout; the environment and its primitives
     "train": 3,  # make_train: the episode loop and the learning rule's updates

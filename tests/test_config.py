@@ -93,7 +93,7 @@ def test_default_physics_is_planar_its_kernel_chosen_by_platform():
     auto = EnvConfig()
     gpu, cpu = auto.resolve("gpu"), auto.resolve("cpu")
     assert (gpu.mjx_impl, gpu.planar_kernel) == ("planar", "control_step")
-    assert (cpu.mjx_impl, cpu.planar_kernel) == ("planar", "xla")
+    assert (cpu.mjx_impl, cpu.planar_kernel) == ("planar", "xla_grouped")
     explicit = dataclasses.replace(auto, mjx_impl="jax", planar_kernel="substep")
     assert explicit.resolve("gpu") == explicit.resolve("cpu") == explicit
     with pytest.raises(ConfigError, match="fuse_static_bodies"):

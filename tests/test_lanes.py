@@ -32,3 +32,21 @@ def test_lanes_kernel_is_the_per_lane_function_under_flat_and_nested_vmap():
     nested = jax.jit(jax.vmap(jax.vmap(one)))(x[:130].reshape(10, 13, 3))
     np.testing.assert_array_equal(nested.reshape(130, 2), jax.jit(jax.vmap(one))(x[:130]))
     np.testing.assert_allclose(one(x[0]), ref[0], rtol=1e-6, atol=1e-6)
+
+
+def test_one_kernel_returns_the_function_s_values():
+    """`one_kernel(fn)` under vmap gives fn's values: outputs of two shapes (one reduction each)
+    and one that does not depend on the arguments; test_reservoir checks that the reservoir's
+    window becomes one kernel."""
+    from airhockey_jax.one_kernel import one_kernel
+
+    def fn(x, v):
+        e = jnp.exp(-x * v[2]) / (1.0 + x * v[0])  # used by every output
+        return {"a": e * v[0], "b": e + x, "c": jnp.stack([e * v[1], e - v[2]]), "k": jnp.float32(3.0)}
+
+    x = jax.random.normal(jax.random.key(1), (64,), jnp.float32)
+    v = jax.random.normal(jax.random.key(2), (64, 3), jnp.float32)
+    ref, got = jax.jit(jax.vmap(fn))(x, v), jax.jit(jax.vmap(one_kernel(fn)))(x, v)
+    for key in ref:
+        np.testing.assert_allclose(np.asarray(got[key]), np.asarray(ref[key]), rtol=1e-6, atol=1e-6)
+    assert got["c"].shape == (64, 2) and float(got["k"][5]) == 3.0

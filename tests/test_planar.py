@@ -55,17 +55,18 @@ def _states(m, n_each=6, seed=0):
     return [np.stack(x) for x in zip(*out)]
 
 
-@pytest.mark.parametrize("cone", ["elliptic", "pyramidal"])
-def test_planar_step_is_mjx_step_in_float64(env_cfg, cone):
+@pytest.mark.parametrize("cone,grouped", [("elliptic", False), ("pyramidal", False), ("elliptic", True)])
+def test_planar_step_is_mjx_step_in_float64(env_cfg, cone, grouped):
     """In float64 the port and MJX compute the same step: every stage (M(q), bias forces,
     constraint rows, warm start, Newton step, line search) to rounding, in states with each
-    kind of constraint active (the cases are checked to touch)."""
+    kind of constraint active (the cases are checked to touch); `grouped`: the CPU's form
+    (`planar_kernel=xla_grouped`, the solver's parts each one XLA kernel)."""
     cfg = _cone_cfg(env_cfg, cone)
     m = make_model(cfg)
     q, qd, warm, ctrl = _states(m)
     with jax.enable_x64(True):
         mx = put_mjx_model(m, cfg.table.mjx_ls_iterations)
-        pm = planar.PlanarModel.from_mj_model(m, cfg.table.mjx_ls_iterations)
+        pm = planar.PlanarModel.from_mj_model(m, cfg.table.mjx_ls_iterations, grouped=grouped)
         d0 = mjx.put_data(m, mujoco.MjData(m))
         ref = jax.jit(jax.vmap(lambda *a: mjx.step(mx, d0.replace(qpos=a[0], qvel=a[1], qacc_warmstart=a[2], ctrl=a[3]))))(q, qd, warm, ctrl)
         qpos, qvel, qacc, arm_mass, arm_bias = jax.jit(jax.vmap(lambda *a: planar.step(pm, *a)))(q, qd, warm, ctrl)

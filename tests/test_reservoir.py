@@ -1,6 +1,7 @@
 """A single neuron's response, the refractory bound, mismatch statistics, input synapses."""
 
 import dataclasses
+import re
 
 import jax
 import jax.numpy as jnp
@@ -94,6 +95,14 @@ def test_fused_window_form_gives_the_scan_form_s_numbers():
         assert float(scan[1].sum()) > n_steps and float(scan[1].max()) >= 2  # neurons spike, some more than once
         for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(fused)):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    if jax.default_backend() == "cpu":  # the window of a control step as XLA's CPU compiler builds it
+        def kernels(form):
+            c = dataclasses.replace(cfg, window_form=form, noise_pA=0.0)
+            run = jax.jit(lambda s: res.run_window(res.init_state(c), s, p, c), compiler_options={"xla_cpu_use_fusion_emitters": False})
+            hlo = run.lower(jnp.zeros((20, 60))).compile().as_text()
+            return len(re.findall(r"= \S+ fusion\(", hlo)), len(re.findall(r"= \([^)]*\) fusion\(", hlo))
+        (n_scan, _), (n_fused, n_multi) = kernels("scan"), kernels("fused")
+        assert n_scan > 10 and n_fused <= 3 and n_multi == 1
 
 
 def test_partition_connectivity_splits_fan_in_connections_over_distinct_inputs():

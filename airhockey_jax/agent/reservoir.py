@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 
 from airhockey_jax.config import ReservoirConfig
+from airhockey_jax.one_kernel import one_kernel
 
 
 @chex.dataclass
@@ -163,33 +164,19 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
 
 def fused_steps(state: NeuronState, input_pA, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,
                 factors: StepFactors):
-    """`neuron_step` over input_pA's T steps (noise_pA (T, N) or None), written out so that XLA's
-    CPU compiler emits the window as one loop over the neurons: -> (state, spike counts (N,)).
+    """`neuron_step` over input_pA's T steps (noise_pA (T, N) or None), written out as one
+    expression whose five outputs (four currents, the counts) XLA's CPU compiler computes in one
+    kernel (`one_kernel`; left to itself it gives each output its own kernel and stores every
+    step's sigmoid): -> (state, spike counts (N,))."""
 
-    Left to itself, XLA gives each of the window's five outputs (four currents, the counts) its
-    own kernel, each recomputing the steps' shared arithmetic, and stores every step's sigmoid
-    (an exp and a division, which it does not recompute). A reduction is the one operation whose
-    single kernel returns several arrays: the steps run on two copies of every neuron (a
-    broadcast, which the compiled loop computes once), and a reduction over the copies that keeps
-    the first returns all five outputs of that one loop.
-    """
-    two = lambda x: jnp.broadcast_to(x, (2,) + jnp.shape(x))
-    s, p, f = (jax.tree.map(two, tree) for tree in (state, params, factors))
-    counts = jnp.zeros((2, cfg.n_neurons))
-    for t in range(input_pA.shape[0]):
-        s, spikes = neuron_step(s, two(input_pA[t]), p, cfg, 0.0 if noise_pA is None else two(noise_pA[t]), f)
-        counts = counts + spikes
-    outputs = (s.i_mem_pA, s.i_syn_pA, s.i_ahp_pA, s.refractory_left_ms, counts)
-    first = jax.lax.broadcasted_iota(jnp.int32, counts.shape, 0) == 0
-    operands = tuple(jnp.where(first, x, 0.0) for x in outputs) + (first.astype(jnp.float32),)
+    def steps(s, i_in, noise, p, f):
+        counts = jnp.zeros_like(s.i_mem_pA)
+        for t in range(i_in.shape[-2]):
+            s, spikes = neuron_step(s, i_in[..., t, :], p, cfg, 0.0 if noise is None else noise[..., t, :], f)
+            counts = counts + spikes
+        return s, counts
 
-    def keep_first(a, b):  # the operand flagged 1 wins over 0 and the initial -1, in any order
-        take = b[-1] > a[-1]
-        return tuple(jnp.where(take, y, x) for x, y in zip(a, b))
-
-    init = (jnp.float32(0.0),) * len(outputs) + (jnp.float32(-1.0),)
-    i_mem, i_syn, i_ahp, refractory, counts = jax.lax.reduce(operands, init, keep_first, (0,))[:-1]
-    return NeuronState(i_mem_pA=i_mem, i_syn_pA=i_syn, i_ahp_pA=i_ahp, refractory_left_ms=refractory), counts
+    return one_kernel(steps)(state, input_pA, noise_pA, params, factors)
 
 
 def lif_rate_per_ms(drive_pA, params: ReservoirParams, dt_ms: float = 1.0):

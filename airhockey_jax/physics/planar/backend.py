@@ -1,5 +1,6 @@
-"""The port of MJX's step (this package) as a backend, in one of three forms (`EnvConfig.planar_kernel`):
-`xla` (plain XLA ops in the substep loop), `substep` (one Pallas kernel over all lanes a substep)
+"""The port of MJX's step (this package) as a backend, in one of four forms (`EnvConfig.planar_kernel`):
+`xla` (plain XLA ops in the substep loop), `xla_grouped` (the same, the solver's multi-output
+parts each one XLA kernel: `PlanarModel.grouped`), `substep` (one Pallas kernel over all lanes a substep)
 and `control_step` (one Pallas kernel over all lanes for the controller and all substeps of a
 control step). Off a GPU the kernels run in Pallas's interpreter."""
 
@@ -25,7 +26,8 @@ class PlanarBackend(SubstepLoop):
     def __init__(self, cfg: EnvConfig, mj_model: mujoco.MjModel, data0: mujoco.MjData):
         super().__init__(cfg, mj_model, data0)
         interpret = jax.default_backend() != "gpu"  # Pallas kernels compile for the GPU only
-        self.model = pm = planar.PlanarModel.from_mj_model(mj_model, cfg.table.mjx_ls_iterations)
+        self.model = pm = planar.PlanarModel.from_mj_model(mj_model, cfg.table.mjx_ls_iterations,
+                                                           grouped=cfg.planar_kernel == "xla_grouped")
         self._step = (planar.kernel_step(pm, interpret=interpret) if cfg.planar_kernel == "substep"
                       else functools.partial(planar.step, pm))
         self._kernel = None

@@ -52,11 +52,14 @@ class PlanarModel:
     warmstart: bool
     refsafe: bool
     nearest_rims: bool  # the 6 rim pairs are alike: constrain only the nearest two (`contacts`)
+    # the warm start's contexts and the line search's cost points each from one XLA kernel
+    # (`one_kernel`; `EnvConfig.planar_kernel=xla_grouped`): for XLA's CPU compiler, not in Pallas kernels
+    grouped: bool = False
 
     @classmethod
-    def from_mj_model(cls, m: mujoco.MjModel, ls_iterations: int | None = None) -> "PlanarModel":
+    def from_mj_model(cls, m: mujoco.MjModel, ls_iterations: int | None = None, grouped: bool = False) -> "PlanarModel":
         """Reads `m` (`table.make_model`); `ls_iterations` replaces the line-search cap as
-        `table.put_mjx_model` does for MJX."""
+        `table.put_mjx_model` does for MJX; `grouped` sets `PlanarModel.grouped`."""
         f = lambda x: tuple(float(v) for v in np.ravel(x))
         body = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)
         geom = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
@@ -130,4 +133,4 @@ class PlanarModel:
             refsafe=not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_REFSAFE,
         )
         rims_alike = all(len(set(v[:6])) == 1 for v in pair.values())
-        return cls(**pair, **rest, nearest_rims=rims_alike)
+        return cls(**pair, **rest, nearest_rims=rims_alike, grouped=grouped)

@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 
+from airhockey_jax.one_kernel import one_kernel
 from airhockey_jax.physics.planar.algebra import ZERO, axpy, cho_solve, cholesky, dot, is_zero, matvec, mul, neg, total
 from airhockey_jax.physics.planar.model import PlanarModel
 from airhockey_jax.tree import tree_where
@@ -164,7 +165,8 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
     # the kernels and the CPU; the same points and values as five written-out evaluations)
     like = jnp.zeros_like(smag)  # a per-lane zero (a block of lanes in a kernel)
     # p0 at step length 0, then lo at its Newton point
-    p0, lo = _points_looped(point, 2, lambda k, ps: jnp.where(k == 0, 0.0, newton(ps[0])).astype(dtype), like)
+    p0, lo = _points_looped(point, 2, lambda k, ps: jnp.where(k == 0, 0.0, newton(ps[0])).astype(dtype), like,
+                              pm.grouped)
     rows_0 = jnp.maximum(p0.cost - quad_gauss[0], 0.0)
     rows_2 = jnp.maximum(0.5 * p0.d1 - quad_gauss[2], 0.0)
     dmag = 2.0 * jnp.sqrt(rows_0 * rows_2) + jnp.abs(quad_gauss[1])
@@ -177,7 +179,7 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
         run = swap & ~((jnp.abs(lo.d0) < gtol_accept) & (lo.cost < p0.cost)) & ~((jnp.abs(hi.d0) < gtol_accept) & (hi.cost < p0.cost))
         alphas = (newton(lo), newton(hi), 0.5 * (lo.alpha + hi.alpha))
         pick = lambda k, _: jnp.where(k == 0, alphas[0], jnp.where(k == 1, alphas[1], alphas[2]))
-        lo_next, hi_next, mid = _points_looped(point, 3, pick, like)
+        lo_next, hi_next, mid = _points_looped(point, 3, pick, like, pm.grouped)
         s1 = in_bracket(lo.d0, lo_next.d0)
         nlo = where(s1, lo_next, lo)
         s2 = in_bracket(nlo.d0, mid.d0)
@@ -215,11 +217,12 @@ def _as_lanes(p: "_Point", like) -> "_Point":
     return _Point(*(jnp.broadcast_to(jnp.asarray(v, like.dtype), like.shape) for v in p))
 
 
-def _points_looped(point, n, alpha_of, like):
+def _points_looped(point, n, alpha_of, like, grouped: bool = False):
     """Points p_0 .. p_{n-1}, p_k = point(alpha_of(k, ps)), as a `fori_loop` around one
-    `point`; `alpha_of` may read the points p_i, i < k, already in `ps`."""
+    `point`; `alpha_of` may read the points p_i, i < k, already in `ps`. `grouped`: each point's
+    four values from one XLA kernel (`one_kernel`)."""
     def body(k, ps):
-        p = _as_lanes(point(alpha_of(k, ps)), like)
+        p = _as_lanes((one_kernel(point) if grouped else point)(alpha_of(k, ps)), like)
         return tuple(_Point(*(jnp.where(k == i, a, b) for a, b in zip(p, ps[i]))) for i in range(n))
 
     return jax.lax.fori_loop(0, n, body, (_Point(like, like, like, like),) * n)
@@ -256,17 +259,18 @@ class _Warm(NamedTuple):
 
 def _warm_context(args, qacc_smooth, qacc_warmstart) -> _Ctx:
     """MJX's warm start: the context at qacc_smooth, or at qacc_warmstart where that costs
-    less (ties: qacc_smooth), as a two-pass `fori_loop` around one `_context` (less code)."""
+    less (ties: qacc_smooth), as a two-pass `fori_loop` around one `_context` (less code);
+    with `PlanarModel.grouped` each context from one XLA kernel (`one_kernel`)."""
     like = jnp.zeros_like(qacc_smooth[0])  # a per-lane zero (a block of lanes in a kernel)
 
     def context(k):
         qacc = [jnp.where(k == 0, s, w) for s, w in zip(qacc_smooth, qacc_warmstart)]
         ctx = _context(*args, qacc)
-        as_lanes = lambda v: jnp.broadcast_to(v, like.shape)
+        as_lanes = lambda v: jnp.broadcast_to(v, jnp.broadcast_shapes(jnp.shape(k), like.shape))
         return _Warm(**{f: jax.tree.map(as_lanes, getattr(ctx, f)) for f in _Warm._fields})
 
     def body(k, best: _Warm) -> _Warm:
-        new = context(k)
+        new = (one_kernel(context) if args[0].grouped else context)(k)
         return tree_where((k == 0) | (new.cost < best.cost), new, best)
 
     init = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(context, 0))
