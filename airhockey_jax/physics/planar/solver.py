@@ -220,12 +220,12 @@ def _as_lanes(p: "_Point", like) -> "_Point":
 def _points_looped(point, n, alpha_of, like, grouped: bool = False):
     """Points p_0 .. p_{n-1}, p_k = point(alpha_of(k, ps)), as a `fori_loop` around one
     `point`; `alpha_of` may read the points p_i, i < k, already in `ps`. `grouped`: each point's
-    four values from one XLA kernel (`one_kernel`)."""
+    values and the loop's new carry from one XLA kernel (`one_kernel`)."""
     def body(k, ps):
-        p = _as_lanes((one_kernel(point) if grouped else point)(alpha_of(k, ps)), like)
+        p = _as_lanes(point(alpha_of(k, ps)), like)
         return tuple(_Point(*(jnp.where(k == i, a, b) for a, b in zip(p, ps[i]))) for i in range(n))
 
-    return jax.lax.fori_loop(0, n, body, (_Point(like, like, like, like),) * n)
+    return jax.lax.fori_loop(0, n, one_kernel(body) if grouped else body, (_Point(like, like, like, like),) * n)
 
 
 def _select(cond, new: _Ctx, old: _Ctx) -> _Ctx:
@@ -260,21 +260,21 @@ class _Warm(NamedTuple):
 def _warm_context(args, qacc_smooth, qacc_warmstart) -> _Ctx:
     """MJX's warm start: the context at qacc_smooth, or at qacc_warmstart where that costs
     less (ties: qacc_smooth), as a two-pass `fori_loop` around one `_context` (less code);
-    with `PlanarModel.grouped` each context from one XLA kernel (`one_kernel`)."""
+    with `PlanarModel.grouped` each pass (a context and the choice) one XLA kernel (`one_kernel`)."""
     like = jnp.zeros_like(qacc_smooth[0])  # a per-lane zero (a block of lanes in a kernel)
 
     def context(k):
         qacc = [jnp.where(k == 0, s, w) for s, w in zip(qacc_smooth, qacc_warmstart)]
         ctx = _context(*args, qacc)
-        as_lanes = lambda v: jnp.broadcast_to(v, jnp.broadcast_shapes(jnp.shape(k), like.shape))
+        as_lanes = lambda v: jnp.broadcast_to(v, like.shape)
         return _Warm(**{f: jax.tree.map(as_lanes, getattr(ctx, f)) for f in _Warm._fields})
 
     def body(k, best: _Warm) -> _Warm:
-        new = (one_kernel(context) if args[0].grouped else context)(k)
+        new = context(k)
         return tree_where((k == 0) | (new.cost < best.cost), new, best)
 
     init = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(context, 0))
-    return _Ctx(**jax.lax.fori_loop(0, 2, body, init)._asdict(), prev_cost=jnp.inf)
+    return _Ctx(**jax.lax.fori_loop(0, 2, one_kernel(body) if args[0].grouped else body, init)._asdict(), prev_cost=jnp.inf)
 
 
 def solve(pm: PlanarModel, rows, cones, mass, qfrc_smooth, qacc_smooth, qacc_warmstart):
