@@ -247,6 +247,7 @@ class EncoderConfig:
 
 RESERVOIR_MODELS = ("adex", "rate", "none")  # the names of agent.WINDOWS
 WINDOW_FORMS = ("scan", "fused", "auto")  # reservoir.window_form: how run_window runs the time loop
+INPUT_PRODUCTS = ("weights", "multiplicities", "auto")  # reservoir.input_product: reservoir.input_current's form
 
 
 @dataclasses.dataclass(frozen=True)
@@ -286,6 +287,14 @@ class ReservoirConfig:
     # kernel: reservoir.fused_steps) or "auto" (fused on the CPU, where it is faster, else scan;
     # run_window chooses, so a run's recorded config keeps "auto")
     window_form: str = "auto"
+    # the window's input currents tau_syn sum_j w_ij S_j (reservoir.input_current): "weights"
+    # (the float32 spikes x weights product: each neuron's sum rounded synapse by synapse, in the
+    # order the matrix product takes), "multiplicities" (spike counts x integer multiplicities as
+    # an int8 x int8 -> int32 product, exact in any order, times each neuron's weight: one
+    # rounding) or "auto" (multiplicities on the CPU, where the int8 product reads a quarter of
+    # the weights' bytes, else weights; a run records the form it chose). The two agree to
+    # float rounding; runs written before this option used weights (rundir.VALUE_BEFORE_OPTION)
+    input_product: str = "auto"
     # "adex": the DYNAP-SE reservoir above. "none": no reservoir, the readout reads the encoder's
     # spike trains (their window counts) directly, the "does the reservoir matter?" baseline;
     # n_neurons must then be the encoder's 6 x n_per_variable. "rate": the same units, synapses
@@ -294,9 +303,12 @@ class ReservoirConfig:
     model: str = "adex"
 
     def resolve(self, platform: str) -> "ReservoirConfig":
-        """The config with its "auto" window form chosen for a JAX platform: fused on the CPU, else scan."""
-        form = ("fused" if platform == "cpu" else "scan") if self.window_form == "auto" else self.window_form
-        return dataclasses.replace(self, window_form=form)
+        """The config with its "auto" forms chosen for a JAX platform: on the CPU the fused window
+        and the multiplicities' product, else the scan and the weights' product."""
+        cpu = platform == "cpu"
+        form = ("fused" if cpu else "scan") if self.window_form == "auto" else self.window_form
+        product = ("multiplicities" if cpu else "weights") if self.input_product == "auto" else self.input_product
+        return dataclasses.replace(self, window_form=form, input_product=product)
 
     def window_steps(self, control_dt_s: float) -> int:
         """Reservoir steps (of dt_ms) in one control step of control_dt_s seconds."""
@@ -315,6 +327,9 @@ class ReservoirConfig:
         check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
         check(self.scan_unroll >= 1, "reservoir.scan_unroll must be >= 1")
         check(self.window_form in WINDOW_FORMS, f"reservoir.window_form must be one of {WINDOW_FORMS}, got {self.window_form!r}")
+        check(self.input_product in INPUT_PRODUCTS,
+              f"reservoir.input_product must be one of {INPUT_PRODUCTS}, got {self.input_product!r}")
+        check(self.max_multiplicity <= 127, "reservoir.max_multiplicity must be <= 127 (stored as int8)")
         check(self.preroll_windows >= 0, f"reservoir.preroll_windows must be >= 0, got {self.preroll_windows}")
         check(self.model in RESERVOIR_MODELS, f"reservoir.model must be one of {RESERVOIR_MODELS}, got {self.model!r}")
 
@@ -378,6 +393,10 @@ class AgentConfig:
         except ConfigError as e:  # the parts name themselves (readout.x); the agent's key is agent.readout.x
             raise ConfigError(f"agent.{e}") from None
         n_inputs = N_OBS * self.encoder.n_per_variable
+        # a generator emits at most peak_rate dt + 1 spikes a step; the int8 product holds up to 127
+        check(self.reservoir.input_product == "weights" or self.encoder.peak_rate_hz * self.reservoir.dt_ms * 1e-3 < 126,
+              "agent.reservoir.input_product=multiplicities counts up to 126 input spikes a step: lower "
+              "encoder.peak_rate_hz x reservoir.dt_ms or set agent.reservoir.input_product=weights")
         check(self.reservoir.model != "none" or self.reservoir.n_neurons == n_inputs,
               f"agent.reservoir.model=none reads the encoder's {n_inputs} spike trains: set reservoir.n_neurons={n_inputs}")
 

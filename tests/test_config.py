@@ -11,7 +11,7 @@ import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
 import pytest
 import yaml
 
-from airhockey_jax.config import ConfigError, EnvConfig, ReservoirConfig, RunConfig, readout_of
+from airhockey_jax.config import AgentConfig, ConfigError, EncoderConfig, EnvConfig, ReservoirConfig, RunConfig, readout_of
 from airhockey_jax.running.experiment import build_run_config, compose, to_dict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -72,21 +72,40 @@ def test_hydra_defaults_are_the_dataclasses():
         data = yaml.safe_load(f)
     assert set(data) == {"defaults", "hydra"}
     defaults = RunConfig()
-    # the run records its machine's physics choice and the cache directory as an absolute path
-    assert build_run_config(compose([])[0]) == dataclasses.replace(defaults, env=defaults.env.resolve(
-        jax.default_backend()), compilation_cache_dir=os.path.abspath(defaults.compilation_cache_dir))
+    # the run records its machine's physics and input-product choices and the cache directory as
+    # an absolute path
+    platform = jax.default_backend()
+    reservoir = dataclasses.replace(defaults.agent.reservoir,
+                                    input_product=defaults.agent.reservoir.resolve(platform).input_product)
+    assert build_run_config(compose([])[0]) == dataclasses.replace(
+        defaults, env=defaults.env.resolve(platform), agent=dataclasses.replace(defaults.agent, reservoir=reservoir),
+        compilation_cache_dir=os.path.abspath(defaults.compilation_cache_dir))
 
 
 def test_reservoir_window_form_chosen_by_platform():
     auto = ReservoirConfig()
     assert (auto.resolve("cpu").window_form, auto.resolve("gpu").window_form) == ("fused", "scan")
-    explicit = dataclasses.replace(auto, window_form="scan")
+    explicit = dataclasses.replace(auto, window_form="scan", input_product="weights")
     assert explicit.resolve("cpu") == explicit
     with pytest.raises(ConfigError, match="window_form"):
         dataclasses.replace(auto, window_form="loop").validate()
     # the forms give the same numbers, so the recorded config keeps "auto" (runs recorded before
     # the option existed compare equal to it)
     assert build_run_config(to_dict(RunConfig())).agent.reservoir.window_form == "auto"
+
+
+def test_reservoir_input_product_chosen_by_platform_and_bounded():
+    auto = ReservoirConfig()
+    assert (auto.resolve("cpu").input_product, auto.resolve("gpu").input_product) == ("multiplicities", "weights")
+    with pytest.raises(ConfigError, match="input_product"):
+        dataclasses.replace(auto, input_product="sparse").validate()
+    with pytest.raises(ConfigError, match="max_multiplicity"):
+        dataclasses.replace(auto, max_multiplicity=200).validate()
+    slow = AgentConfig(encoder=EncoderConfig(peak_rate_hz=1000.0), reservoir=dataclasses.replace(auto, dt_ms=200.0))
+    # (up to 201 spikes a step)
+    with pytest.raises(ConfigError, match="126 input spikes"):
+        slow.validate()
+    dataclasses.replace(slow, reservoir=dataclasses.replace(slow.reservoir, input_product="weights")).validate()
 
 
 def test_default_physics_is_planar_its_kernel_chosen_by_platform():
@@ -122,6 +141,9 @@ def test_experiments_compose_and_validate(name):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
+    from airhockey_jax.running.experiment import store_defaults
+
+    store_defaults()  # conf/config.yaml's first default, as the sweep's own compose stores it
     with initialize_config_dir(config_dir=os.path.join(ROOT, "conf"), version_base=None):
         cfg = compose(config_name="config", overrides=[f"+experiment={name}"])
     run = build_run_config(OmegaConf.to_container(cfg, resolve=False))

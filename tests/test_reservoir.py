@@ -62,13 +62,28 @@ def test_mismatch_statistics_as_configured():
 def test_input_synapses_fan_in_and_multiplicity():
     cfg = ReservoirConfig(mismatch_cv=0.0)
     p = res.init_params(jax.random.key(3), cfg, 60)
-    mult = np.asarray(p.w_in_pA) / cfg.weight_pA
-    assert mult.shape == (1020, 60)
+    mult = np.asarray(p.in_multiplicity).T
+    assert mult.shape == (1020, 60) and p.in_multiplicity.dtype == jnp.int8
     assert np.all((mult > 0).sum(1) == cfg.fan_in)
-    nz = mult[mult > 0]
-    np.testing.assert_allclose(nz, np.round(nz), atol=1e-5)
-    assert nz.min() == 1 and nz.max() == cfg.max_multiplicity
-    np.testing.assert_array_equal(np.asarray(res.init_params(jax.random.key(3), cfg, 60).w_in_pA), np.asarray(p.w_in_pA))
+    assert mult[mult > 0].min() == 1 and mult.max() == cfg.max_multiplicity
+    np.testing.assert_array_equal(np.asarray(p.in_weight_pA), cfg.weight_pA)
+    np.testing.assert_array_equal(np.asarray(p.w_in_pA), mult * np.float32(cfg.weight_pA))
+    np.testing.assert_array_equal(np.asarray(res.init_params(jax.random.key(3), cfg, 60).in_multiplicity), mult.T)
+
+
+def test_input_current_forms_against_the_exact_sums():
+    """Both forms of the window's input currents against float64 sums of a mismatched reservoir's
+    synapses: "multiplicities" is the exact integer sum times the neuron's weight rounded once to
+    float32 (bit for bit), "weights" that sum to float32 rounding."""
+    cfg = ReservoirConfig(n_neurons=300)
+    p = res.init_params(jax.random.key(5), cfg, 60)
+    spikes = np.asarray(jax.random.randint(jax.random.key(6), (20, 60), 0, 3), np.float32)
+    m, w = np.asarray(p.in_multiplicity, np.int64), np.asarray(p.in_weight_pA, np.float64)
+    exact = (spikes.astype(np.int64) @ m) * w[None, :]
+    form = lambda f: np.asarray(jax.jit(lambda s: res.input_current(s, p, dataclasses.replace(cfg, input_product=f)))(spikes))
+    np.testing.assert_array_equal(form("multiplicities"), exact.astype(np.float32))
+    np.testing.assert_allclose(form("weights"), exact, rtol=1e-6)
+    assert (spikes @ (m > 0)).max() >= 8  # sums of many synapses, where the roundings could differ
 
 
 def test_noise_option():
@@ -111,7 +126,7 @@ def test_partition_connectivity_splits_fan_in_connections_over_distinct_inputs()
     multiplicity is exactly 8, over 2 to 8 distinct inputs (about 3.6 on average); `distinct`
     gives 8 inputs of multiplicity 1..4 each."""
     cfg = ReservoirConfig(n_neurons=4000, mismatch_cv=0.0)
-    mult = lambda c: np.asarray(res.init_params(jax.random.key(3), c, 60).w_in_pA) / c.weight_pA
+    mult = lambda c: np.asarray(res.init_params(jax.random.key(3), c, 60).in_multiplicity, np.float32).T
     part, dist = mult(dataclasses.replace(cfg, connectivity="partition")), mult(cfg)
     np.testing.assert_array_equal(part.sum(1), 8.0)
     assert set(np.unique(part)) <= {0.0, 1.0, 2.0, 3.0, 4.0}
@@ -183,7 +198,8 @@ def test_rate_reservoir_is_the_spiking_units_rate_without_spikes():
     unit is its rate with the sub-step timing smoothed; below threshold both are silent."""
     from airhockey_jax.agent.reservoir import lif_rate_per_ms, rate_window
 
-    cfg = ReservoirConfig(n_neurons=16, feedback_gain=0.0, ahp_jump_pA=0.0, scan_unroll=1)
+    # the input "spikes" below are currents through unit weights, so the float product
+    cfg = ReservoirConfig(n_neurons=16, feedback_gain=0.0, ahp_jump_pA=0.0, scan_unroll=1, input_product="weights")
     params = res.init_params(jax.random.key(0), cfg, 16)
     one = params.replace(threshold_pA=jnp.full(16, 1000.0), tau_mem_ms=jnp.full(16, 20.0), refractory_ms=jnp.full(16, 2.0))
     assert float(lif_rate_per_ms(jnp.float32(3000.0), jax.tree.map(lambda x: x[0], one))) == pytest.approx(0.10096, rel=1e-4)
@@ -191,7 +207,7 @@ def test_rate_reservoir_is_the_spiking_units_rate_without_spikes():
     drive = np.linspace(0.5, 6.0, 16) * np.asarray(params.threshold_pA)  # x per unit, two below threshold
     i_syn = drive / np.asarray(params.gain_ratio)
     decay = np.exp(-cfg.dt_ms / np.asarray(params.tau_syn_ms))
-    p = params.replace(w_in_pA=jnp.eye(16))
+    p = params.replace(in_multiplicity=jnp.eye(16, dtype=jnp.int8), in_weight_pA=jnp.ones(16))
     T = 400
     in_steady = jnp.asarray(np.tile(i_syn * (1 - decay), (T, 1)), jnp.float32)  # keeps I_syn at i_syn
     state = res.init_state(cfg).replace(i_syn_pA=jnp.asarray(i_syn, jnp.float32))

@@ -307,3 +307,24 @@ def test_an_option_added_since_a_run_defaults_to_that_run(tmp_path):
     with pytest.raises(ConfigError, match=r"conditions\[0\]\.mismatch_cv \('<absent>' -> 0\.3\)"):
         rundir.inspect(str(tmp_path), fresh(cv), run.n_episodes, run.chunk_episodes,
                           run.agent.readout.trials_per_update)
+
+
+def test_an_option_whose_default_changed_behaviour_means_its_old_value_where_absent(tmp_path):
+    """`reservoir.input_product` came with a default that a CPU run records as multiplicities,
+    not what older runs did (weights): a fingerprint without it is the weights' configuration,
+    and resuming it with multiplicities is another configuration whose message says what the
+    old run did."""
+    from airhockey_jax.running.experiment import to_dict
+
+    run = tiny_run()
+    old = rundir.result_config(to_dict(run))
+    del old["agent"]["reservoir"]["input_product"]
+    rundir.begin(str(tmp_path), old)
+    (tmp_path / "episodes.csv").write_text("")
+    with_product = lambda p: rundir.result_config(to_dict(dataclasses.replace(
+        run, agent=dataclasses.replace(run.agent, reservoir=dataclasses.replace(run.agent.reservoir, input_product=p)))))
+    inspect = lambda fp: rundir.inspect(str(tmp_path), fp, run.n_episodes, run.chunk_episodes,
+                                        run.agent.readout.trials_per_update)
+    assert inspect(with_product("weights")).episodes_done == 0
+    with pytest.raises(ConfigError, match=r"agent\.reservoir\.input_product \('<absent: weights>' -> 'multiplicities'\)"):
+        inspect(with_product("multiplicities"))

@@ -21,7 +21,7 @@ def tiny_run(**kw) -> RunConfig:
         # kinematic.py and a rolled reservoir loop compile in a fraction of the real step's time;
         # the physics itself is checked in test_planar, test_table and test_env, and learns below
         env=EnvConfig(time_limit_s=0.6, mjx_impl="kinematic"),
-        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=24, scan_unroll=1),
+        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=24, scan_unroll=1, input_product="multiplicities"),
                           readout=ReadoutConfig(learning_rate=1e-3, init_std=0.1)),
     )
     base.update(kw)

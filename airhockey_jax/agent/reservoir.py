@@ -11,7 +11,8 @@ dt = 1 ms,
     tau_ahp dI_ahp/dt = -I_ahp + tau_ahp J_ahp sum_k delta(t - t_k)          (adaptation)
 
 with g = I_gain / I_tau; when I_mem reaches the threshold the neuron spikes, I_mem is reset and
-held for the refractory period. Every parameter of every neuron carries multiplicative device
+held for the refractory period. The input synapses are integer multiplicities m_ij of one
+mismatched DPI jump per neuron, w_ij = m_ij w_i (`input_current`). Every parameter of every neuron carries multiplicative device
 mismatch x (1 + cv N(0, 1)) drawn per reservoir seed, and the fixed random feedforward input
 synapses (`ReservoirConfig.connectivity`: fan_in distinct inputs per neuron of integer
 multiplicity 1..max, or fan_in connections in total split into such multiplicities) come from
@@ -32,13 +33,19 @@ from airhockey_jax.one_kernel import one_kernel
 class ReservoirParams:
     """Per-neuron parameters of one reservoir sample (mismatch included)."""
 
-    w_in_pA: jnp.ndarray  # (N, n_inputs) DPI jump per input spike
+    in_multiplicity: jnp.ndarray  # (n_inputs, N) int8: synapses m_ij from input j onto neuron i
+    in_weight_pA: jnp.ndarray  # (N,) DPI jump w_i of one synapse per input spike
     tau_mem_ms: jnp.ndarray  # (N,)
     tau_syn_ms: jnp.ndarray
     tau_ahp_ms: jnp.ndarray
     gain_ratio: jnp.ndarray
     threshold_pA: jnp.ndarray
     refractory_ms: jnp.ndarray
+
+    @property
+    def w_in_pA(self) -> jnp.ndarray:
+        """(..., N, n_inputs) DPI jump per input spike, w_ij = m_ij w_i, in the weights' dtype."""
+        return self.in_multiplicity.swapaxes(-1, -2).astype(self.in_weight_pA.dtype) * self.in_weight_pA[..., None]
 
 
 @chex.dataclass
@@ -67,7 +74,7 @@ def init_params(key, cfg: ReservoirConfig, n_inputs: int, mismatch_cv=None) -> R
     keys = jax.random.split(k_mis, 7)
     mis = lambda k, v: v * jnp.clip(1.0 + cv * jax.random.normal(k, (n,)), 0.1, None)
     return ReservoirParams(
-        w_in_pA=conn * mis(keys[0], cfg.weight_pA)[:, None],
+        in_multiplicity=conn.T.astype(jnp.int8), in_weight_pA=mis(keys[0], cfg.weight_pA),
         tau_mem_ms=mis(keys[1], cfg.tau_mem_ms),
         tau_syn_ms=mis(keys[2], cfg.tau_syn_ms),
         tau_ahp_ms=mis(keys[3], cfg.tau_ahp_ms),
@@ -102,7 +109,7 @@ def neuron_step(state: NeuronState, input_pA, params: ReservoirParams, cfg: Rese
                 factors: StepFactors | None = None):
     """One dt step of the equations in the module docstring. Returns (state, spikes (N,)).
 
-    `input_pA` (N,) is the DPI jump of this step, tau_syn sum_j w_ij S_j = `params.w_in_pA @ S`;
+    `input_pA` (N,) is the DPI jump of this step, tau_syn sum_j w_ij S_j (`input_current`);
     `factors`: `step_factors(params, cfg)`, computed once per window by the caller of many steps.
     """
     dt = cfg.dt_ms
@@ -123,21 +130,33 @@ def neuron_step(state: NeuronState, input_pA, params: ReservoirParams, cfg: Rese
     return new, spikes.astype(jnp.float32)
 
 
+def input_current(in_spikes, params: ReservoirParams, cfg: ReservoirConfig):
+    """The DPI jumps tau_syn sum_j w_ij S_j(t) of a window's steps: in_spikes (T, n_inputs) spike
+    counts -> (T, N) pA. `cfg.input_product` (resolved): "weights" sums S_j w_ij in float32,
+    rounded synapse by synapse; "multiplicities" computes w_i sum_j S_j m_ij, the integer sum
+    exact (an int8 x int8 -> int32 product; the config bounds the counts), rounded once."""
+    if cfg.input_product == "weights":
+        return in_spikes @ params.w_in_pA.T
+    counts = jnp.dot(in_spikes.astype(jnp.int8), params.in_multiplicity, preferred_element_type=jnp.int32)
+    return counts.astype(params.in_weight_pA.dtype) * params.in_weight_pA
+
+
 def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None):
     """Integrate one control window: in_spikes (T, n_inputs) -> (state, spike counts (N,)).
 
     The input synapses are linear, so the window's input currents are one (T, n_inputs) x
-    (n_inputs, N) product before the time loop, which then holds only the element-wise neuron
+    (n_inputs, N) product before the time loop (`input_current`), which then holds only the element-wise neuron
     dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps at a time
     (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll` steps
     (`"fused"`: one XLA kernel a block; the window of a control step is one block). The two
     forms give the same numbers.
     """
+    cfg = cfg.resolve(jax.default_backend())
     n_steps = in_spikes.shape[0]
-    input_pA = in_spikes @ params.w_in_pA.T
+    input_pA = input_current(in_spikes, params, cfg)
     noise = cfg.noise_pA * jax.random.normal(key, (n_steps, cfg.n_neurons)) if cfg.noise_pA > 0.0 else None
     factors = step_factors(params, cfg)
-    if cfg.resolve(jax.default_backend()).window_form == "scan":
+    if cfg.window_form == "scan":
         def body(s, xs):
             i_in, nz = xs
             return neuron_step(s, i_in, params, cfg, nz, factors)
@@ -197,7 +216,7 @@ def rate_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Res
     x = g [I_syn + I_dc]_+ and r the LIF rate `lif_rate_per_ms` (no adaptation, positive feedback
     or noise): in_spikes (T, n_inputs) -> (state, counts (N,), real-valued)."""
     del key
-    input_pA = in_spikes @ params.w_in_pA.T
+    input_pA = input_current(in_spikes, params, cfg.resolve(jax.default_backend()))
     decay = jnp.exp(-cfg.dt_ms / params.tau_syn_ms)
 
     def body(i_syn, i_in):

@@ -34,7 +34,7 @@ import numpy as np
 from airhockey_jax.analysis.saved import lane_of, load_run, read_run
 from airhockey_jax.config import ConfigError
 
-FORMAT = "airhockey_jax.agent/1"
+FORMAT = "airhockey_jax.agent/2"  # /2: the input synapses as multiplicities and per-neuron weights
 EVALUATION_FIELDS = ("success", "ret", "length")
 
 
@@ -112,7 +112,8 @@ def load(path: str) -> ExportedAgent:
     except (OSError, ValueError) as e:
         raise ConfigError(f"{path}: not an agent file ({e})") from None
     if str(arrays.get("format", "")) != FORMAT:
-        raise ConfigError(f"{path}: not an agent file of format {FORMAT}")
+        raise ConfigError(f"{path}: not an agent file of format {FORMAT} (an earlier format's agent: export it "
+                          "again from its run directory)")
     run = build_run_config(json.loads(str(arrays["config_json"])))
     name, seed = str(arrays["condition_name"]), int(arrays["seed_index"])
     lane, _, _ = lane_of(run, name, seed)

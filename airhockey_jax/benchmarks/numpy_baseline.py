@@ -78,6 +78,7 @@ class NumpyAgent:
     def __init__(self, ecfg, rcfg, ocfg, params, lo, hi, control_dt_s: float):
         self.ecfg, self.rcfg = ecfg, rcfg
         self.p = jax.tree.map(lambda x: np.asarray(x, np.float64), params)
+        self.w_in = self.p.w_in_pA  # (N, n_inputs)
         self.lo, self.hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
         n = ecfg.n_per_variable
         self.centres = self.lo[:, None] + (self.hi - self.lo)[:, None] * np.linspace(0, 1, n)[None]
@@ -88,7 +89,7 @@ class NumpyAgent:
         self.reset()
 
     def reset(self):
-        n = self.p.w_in_pA.shape[0]
+        n = self.w_in.shape[0]
         self.i_mem = np.full(n, self.rcfg.reset_pA)
         self.i_syn, self.i_ahp, self.ref_left, self.filtered = (np.zeros(n) for _ in range(4))
 
@@ -101,7 +102,7 @@ class NumpyAgent:
         spikes_in = cum[1:] - cum[:-1]
         counts = np.zeros_like(self.i_mem)
         for k in range(self.window):
-            self.i_syn = self.i_syn * self.dsyn + p.w_in_pA @ spikes_in[k]
+            self.i_syn = self.i_syn * self.dsyn + self.w_in @ spikes_in[k]
             drive = p.gain_ratio * np.maximum(self.i_syn + r.dc_pA - self.i_ahp, 0)
             i_mem = self.i_mem
             fb = r.feedback_gain * i_mem / (1 + np.exp(-(i_mem - r.feedback_threshold_pA) / r.feedback_norm_pA))

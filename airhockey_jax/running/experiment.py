@@ -183,8 +183,13 @@ def build_run_config(data: Dict[str, Any]) -> RunConfig:
         if os.path.exists(cache) and not os.path.isdir(cache):
             raise ConfigError(f"compilation_cache_dir {run.compilation_cache_dir!r} is a file, not a directory")
         run = dataclasses.replace(run, compilation_cache_dir=cache)
-    # the "auto" physics choices made for this machine, so the run's recorded config names them
-    return dataclasses.replace(run, env=run.env.resolve(jax.default_backend()))
+    # the "auto" choices that change rounding made for this machine (the physics' forms, the
+    # reservoir's input product), so the run's recorded config names them; the window's form
+    # gives the same numbers either way and stays "auto"
+    platform = jax.default_backend()
+    reservoir = run.agent.reservoir
+    reservoir = dataclasses.replace(reservoir, input_product=reservoir.resolve(platform).input_product)
+    return dataclasses.replace(run, env=run.env.resolve(platform), agent=dataclasses.replace(run.agent, reservoir=reservoir))
 
 
 def to_dict(obj) -> Dict[str, Any]:

@@ -43,6 +43,9 @@ COMPLETE_FILES = ("episodes.csv", "summary.json", "config.yaml")
 # keys of the run config that do not change results (chunking, evaluation count, devices, cache)
 NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir", "logger",
                "mlp")
+# result options whose default is not the behaviour of the runs written before the option
+# existed: a fingerprint without the key means this value
+VALUE_BEFORE_OPTION = {"agent.reservoir.input_product": "weights"}
 
 
 def result_config(run_dict: dict) -> dict:
@@ -67,12 +70,13 @@ def flatten(d, prefix=""):
 
 def differing_keys(old: dict, new: dict) -> list:
     """['key (old -> new)', ...] for every leaf that differs between two config dicts. A leaf
-    that `old` lacks and `new` holds at the code's default (`field_default`) is the same:
-    an option added after `old` was written defaults to the behaviour that wrote it."""
+    that `old` lacks and `new` holds at the behaviour that wrote `old` is the same: the code's
+    default (`field_default`) for an option added later, or its `VALUE_BEFORE_OPTION`."""
     a, b = flatten(old), flatten(new)
-    same = lambda k: a.get(k, "<absent>") == b.get(k, "<absent>") or (k not in a and b[k] == field_default(k))
-    return [f"{k} ({a.get(k, '<absent>')!r} -> {b.get(k, '<absent>')!r})" for k in sorted(set(a) | set(b))
-            if not same(k)]
+    before = lambda k: VALUE_BEFORE_OPTION[k] if k in VALUE_BEFORE_OPTION else field_default(k)
+    same = lambda k: a.get(k, "<absent>") == b.get(k, "<absent>") or (k not in a and b[k] == before(k))
+    shown = lambda k: repr(a[k]) if k in a else f"'<absent: {VALUE_BEFORE_OPTION[k]}>'" if k in VALUE_BEFORE_OPTION else "'<absent>'"
+    return [f"{k} ({shown(k)} -> {b.get(k, '<absent>')!r})" for k in sorted(set(a) | set(b)) if not same(k)]
 
 
 class Lock:
