@@ -12,11 +12,11 @@ dt = 1 ms,
 
 with g = I_gain / I_tau; when I_mem reaches the threshold the neuron spikes, I_mem is reset and
 held for the refractory period. The input synapses are integer multiplicities m_ij of one
-mismatched DPI jump per neuron, w_ij = m_ij w_i (`input_current`). Every parameter of every neuron carries multiplicative device
-mismatch x (1 + cv N(0, 1)) drawn per reservoir seed, and the fixed random feedforward input
-synapses (`ReservoirConfig.connectivity`: fan_in distinct inputs per neuron of integer
-multiplicity 1..max, or fan_in connections in total split into such multiplicities) come from
-the same seed.
+mismatched DPI jump per neuron, w_ij = m_ij w_i (`input_current`). Every parameter of every
+neuron carries multiplicative device mismatch x (1 + cv N(0, 1)) drawn per reservoir seed, and
+the fixed random feedforward input synapses (`ReservoirConfig.connectivity`: fan_in distinct
+inputs per neuron of integer multiplicity 1..max, or fan_in connections in total split into
+such multiplicities) come from the same seed.
 """
 
 from __future__ import annotations
@@ -145,8 +145,8 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
     """Integrate one control window: in_spikes (T, n_inputs) -> (state, spike counts (N,)).
 
     The input synapses are linear, so the window's input currents are one (T, n_inputs) x
-    (n_inputs, N) product before the time loop (`input_current`), which then holds only the element-wise neuron
-    dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps at a time
+    (n_inputs, N) product before the time loop (`input_current`), which then holds only the
+    element-wise neuron dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps at a time
     (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll` steps
     (`"fused"`: one XLA kernel a block; the window of a control step is one block). The two
     forms give the same numbers.
