@@ -198,7 +198,7 @@ def test_rate_reservoir_is_the_spiking_units_rate_without_spikes():
     unit is its rate with the sub-step timing smoothed; below threshold both are silent."""
     from airhockey_jax.agent.reservoir import lif_rate_per_ms, rate_window
 
-    # the input "spikes" below are currents through unit weights, so the float product
+    # the input "spikes" below are real-valued currents through unit weights: the float weights' product
     cfg = ReservoirConfig(n_neurons=16, feedback_gain=0.0, ahp_jump_pA=0.0, scan_unroll=1, input_product="weights")
     params = res.init_params(jax.random.key(0), cfg, 16)
     one = params.replace(threshold_pA=jnp.full(16, 1000.0), tau_mem_ms=jnp.full(16, 20.0), refractory_ms=jnp.full(16, 2.0))

@@ -146,10 +146,10 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
 
     The input synapses are linear, so the window's input currents are one (T, n_inputs) x
     (n_inputs, N) product before the time loop (`input_current`), which then holds only the
-    element-wise neuron dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps at a time
-    (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll` steps
-    (`"fused"`: one XLA kernel a block; the window of a control step is one block). The two
-    forms give the same numbers.
+    element-wise neuron dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps
+    at a time (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll`
+    steps (`"fused"`: one XLA kernel a block; the window of a control step is one block). The
+    two forms give the same numbers.
     """
     cfg = cfg.resolve(jax.default_backend())
     n_steps = in_spikes.shape[0]
