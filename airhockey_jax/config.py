@@ -564,6 +564,12 @@ class RunConfig:
     # smoke job starts faster on the CPU with the same successes and episode lengths (returns
     # equal to float rounding; experiments/benchmarks/README.md, levers.md); no effect on a GPU
     xla_cpu_fusion_emitters: bool = False
+    # the vector width in bits LLVM prefers in the sweep's CPU programs (XLA's
+    # xla_cpu_prefer_vector_width; its own default is 256): 0 = auto, 512 where the host CPU has
+    # AVX-512 (`runner.host_vector_width`), else XLA's default; 128, 256 or 512 fix it. The
+    # 2-core AVX-512 CPU runs the agent 1.27x faster at 512 with the same episodes.csv
+    # (experiments/benchmarks/README.md); no effect on a GPU
+    xla_cpu_vector_width: int = 0
     logger: str = "none"  # live curves per chunk: none, tensorboard or wandb (airhockey_jax.running.logger; results do not depend on it)
     env: EnvConfig = EnvConfig()
     agent: AgentConfig = AgentConfig()
@@ -587,6 +593,8 @@ class RunConfig:
             raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
         if self.cpu_devices < 1:
             raise ConfigError(f"cpu_devices must be >= 1, got {self.cpu_devices}")
+        if self.xla_cpu_vector_width not in (0, 128, 256, 512):
+            raise ConfigError(f"xla_cpu_vector_width must be 0 (auto), 128, 256 or 512, got {self.xla_cpu_vector_width}")
         if not 0 <= self.seed < 2**32:  # JAX keys hold 32 bits of an integer seed: larger ones alias
             raise ConfigError(f"seed must be in [0, 2**32), got {self.seed}")
         for name in ("n_seeds", "eval_episodes"):

@@ -30,6 +30,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         ({"conditions": [{"name": "c", "speed_max_mps": float("inf")}]}, "speed_max_mps must be a finite"),
         ({"compilation_cache_dir": __file__}, "is a file, not a directory"),
         ({"cpu_devices": 0}, "cpu_devices must be >= 1"),
+        ({"xla_cpu_vector_width": 384}, r"xla_cpu_vector_width must be 0 \(auto\), 128, 256 or 512"),
         ({"agent": {"readout": {"learning_rate": "fast"}}}, "learning_rate must be a number"),
         ({"agent": {"readout": {"optimizer": "rmsprop"}}}, "optimizer"),
         ({"conditions": [{"name": "bad", "speed_min_mps": 2.0, "speed_max_mps": 1.0}]}, "min > max"),
@@ -122,16 +123,19 @@ def test_default_physics_is_planar_its_kernel_chosen_by_platform():
 
 
 def test_xla_cpu_options_reach_cpu_programs_only():
-    """The sweep's XLA options: on the CPU an option this XLA knows (an unknown name fails the
-    compile), on a GPU none."""
-    from airhockey_jax.running.runner import compiler_options
+    """The sweep's XLA options: on the CPU options this XLA knows (an unknown name fails the
+    compile), the vector width fixed or the host's; on a GPU none."""
+    from airhockey_jax.running.runner import compiler_options, host_vector_width
 
-    off, on = RunConfig(), dataclasses.replace(RunConfig(), xla_cpu_fusion_emitters=True)
-    assert compiler_options(off, "cpu") == (("xla_cpu_use_fusion_emitters", False),)
-    assert compiler_options(on, "cpu") == (("xla_cpu_use_fusion_emitters", True),)
-    assert compiler_options(off, "gpu") == compiler_options(on, "gpu") == ()
-    f = jax.jit(lambda x: 2.0 * x + 1.0, compiler_options=dict(compiler_options(off, "cpu")))
-    assert float(f(1.0)) == 3.0
+    off, on = RunConfig(xla_cpu_vector_width=256), RunConfig(xla_cpu_fusion_emitters=True, xla_cpu_vector_width=512)
+    assert compiler_options(off, "cpu") == (("xla_cpu_use_fusion_emitters", False), ("xla_cpu_prefer_vector_width", 256))
+    assert compiler_options(on, "cpu") == (("xla_cpu_use_fusion_emitters", True), ("xla_cpu_prefer_vector_width", 512))
+    auto = compiler_options(RunConfig(), "cpu")
+    assert auto[1:] == ((("xla_cpu_prefer_vector_width", host_vector_width()),) if host_vector_width() else ())
+    assert compiler_options(off, "gpu") == compiler_options(RunConfig(), "gpu") == ()
+    for options in (off, on, RunConfig()):
+        f = jax.jit(lambda x: 2.0 * x + 1.0, compiler_options=dict(compiler_options(options, "cpu")))
+        assert float(f(1.0)) == 3.0
 
 
 @pytest.mark.parametrize("name", ["smoke", "task_generalization", "encoding_range", "paper", "paper_damped",

@@ -48,7 +48,7 @@ def main(argv=None):
     ap.add_argument("--neurons", type=int, default=1020)
     ap.add_argument("--baselines", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--json", default=None)
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env/agent config override")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="env/agent config override, or a run-level key (workload.RUN_KEYS)")
     ap.add_argument("--only", type=int, nargs="+", default=None, help="levers/kernels mode: variant indices to run")
     ap.add_argument("--lanes-per-device", type=int, default=160, help="scaling mode: trial lanes per device")
     ap.add_argument("--cpu-devices", type=int, default=RunConfig.cpu_devices,

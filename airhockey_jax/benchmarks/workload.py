@@ -18,17 +18,21 @@ TRIALS = 2  # trials per update: a seed is 2 trial lanes
 PAPER_LANES, PAPER_UPDATES = 160, 1000
 
 
-def apply_overrides(overrides, n_neurons: int | None = None) -> tuple[EnvConfig, AgentConfig, bool]:
+RUN_KEYS = ("auto_reset", "xla_cpu_fusion_emitters", "xla_cpu_vector_width")  # run-level keys --set takes
+
+
+def apply_overrides(overrides, n_neurons: int | None = None) -> tuple[EnvConfig, AgentConfig, dict]:
     """`["env.table.solver_iterations=1", "auto_reset=false", ...]` on the default config, in the
     sweep's own override grammar and validation (`experiment.compose`, `build_run_config`) ->
-    (EnvConfig, AgentConfig, auto_reset); `n_neurons` sets the reservoir's size first."""
+    (EnvConfig, AgentConfig, the `RUN_KEYS` fields); `n_neurons` sets the reservoir's size first."""
     for item in overrides:
         key = item.partition("=")[0].strip()
-        if "=" not in item or not (key.startswith(("env.", "agent.")) or key == "auto_reset"):
-            raise ConfigError(f"--set wants env.<key>=<value>, agent.<key>=<value> or auto_reset=<bool>, got {item!r}")
+        if "=" not in item or not (key.startswith(("env.", "agent.")) or key in RUN_KEYS):
+            raise ConfigError(f"--set wants env.<key>=<value>, agent.<key>=<value> or one of {', '.join(RUN_KEYS)}"
+                              f"=<value>, got {item!r}")
     sized = [] if n_neurons is None else [f"agent.reservoir.n_neurons={n_neurons}"]
     run = build_run_config(compose(sized + list(overrides))[0])
-    return run.env, run.agent, run.auto_reset
+    return run.env, run.agent, {k: getattr(run, k) for k in RUN_KEYS}
 
 
 def paper_estimate_s(row: dict) -> float:
@@ -39,10 +43,9 @@ def paper_estimate_s(row: dict) -> float:
 def bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw) -> RunConfig:
     """The benchmarks' run: seeds x 2 trial lanes of the untrained agent on LAUNCH, one chunk of
     n_updates; `kw` sets further RunConfig fields."""
-    env, agent, auto_reset = apply_overrides(overrides, n_neurons)
+    env, agent, fields = apply_overrides(overrides, n_neurons)
     return RunConfig(n_seeds=max(lanes // TRIALS, 1), n_episodes=TRIALS * n_updates,
-                     chunk_episodes=TRIALS * n_updates, auto_reset=auto_reset, env=env, agent=agent,
-                     conditions=(LAUNCH,), **kw)
+                     chunk_episodes=TRIALS * n_updates, env=env, agent=agent, conditions=(LAUNCH,), **{**fields, **kw})
 
 
 def bench_trainer(run: RunConfig):

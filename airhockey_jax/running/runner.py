@@ -76,10 +76,27 @@ class Programs(NamedTuple):
     weights_finite: Callable  # state -> (L,) bool
 
 
+@functools.lru_cache(maxsize=1)
+def host_vector_width() -> int | None:
+    """512 where the host CPU has AVX-512 (`avx512f` among /proc/cpuinfo's flags), else None
+    (XLA's default preferred width, 256 bits)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
+    except OSError:
+        return None
+    return 512 if "avx512f" in flags else None
+
+
 def compiler_options(run: RunConfig, platform: str) -> tuple:
     """XLA options of the sweep's programs on `platform`, as (name, value) pairs: on the CPU,
-    `run.xla_cpu_fusion_emitters` (XLA's own default is on)."""
-    return (("xla_cpu_use_fusion_emitters", run.xla_cpu_fusion_emitters),) if platform == "cpu" else ()
+    `run.xla_cpu_fusion_emitters` (XLA's own default is on) and the preferred vector width
+    (`run.xla_cpu_vector_width`, 0: `host_vector_width`)."""
+    if platform != "cpu":
+        return ()
+    width = run.xla_cpu_vector_width or host_vector_width()
+    return (("xla_cpu_use_fusion_emitters", run.xla_cpu_fusion_emitters),) + (
+        (("xla_cpu_prefer_vector_width", width),) if width else ())
 
 
 @functools.lru_cache(maxsize=8)
