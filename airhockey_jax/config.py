@@ -295,6 +295,12 @@ class ReservoirConfig:
     # the weights' bytes, else weights; a run records the form it chose). The two agree to
     # float rounding; runs written before this option used weights (rundir.VALUE_BEFORE_OPTION)
     input_product: str = "auto"
+    # the multiplicities' product over the window's active inputs only: the encoder bounds how
+    # many generators spike in one window (encoder.max_active_inputs: 24 of 60 by default), so
+    # reservoir.synapse_terms gathers those inputs' rows and the sum runs over them, the same
+    # integers (speed only, the same numbers; no effect on input_product=weights). The fused
+    # window sums the multiplicities' terms inside its kernel either way
+    compact_inputs: bool = True
     # "adex": the DYNAP-SE reservoir above. "none": no reservoir, the readout reads the encoder's
     # spike trains (their window counts) directly, the "does the reservoir matter?" baseline;
     # n_neurons must then be the encoder's 6 x n_per_variable. "rate": the same units, synapses

@@ -75,3 +75,20 @@ def test_regular_spike_train_hand_computed():
     np.testing.assert_array_equal(np.flatnonzero(trains[:, 3]), [19])
     # deterministic: the same window twice gives the same train
     np.testing.assert_array_equal(trains, np.asarray(enc.spike_trains(jnp.array([140.0, 0.0, 1000.0, 25.0]), 20, 1e-3, 0.5)))
+
+
+@pytest.mark.parametrize("patch", [{}, {"peak_rate_hz": 1000.0, "width_factor": 0.5}, {"phase": 0.0, "width_factor": 1.7},
+                                   {"n_per_variable": 5, "peak_rate_hz": 60.0}])
+def test_max_active_inputs_bounds_every_window(patch):
+    """`max_active_inputs` against brute force: the inputs that spike in a 20 ms window, for each
+    variable's value on a fine grid over its range and beyond it (clipped), never exceed the bound,
+    and some value reaches it per variable (the bound is tight)."""
+    cfg = dataclasses.replace(CFG, **patch)
+    p = enc.make_params(cfg, TABLE, 1.5)
+    grid = np.linspace(-0.05, 1.05, 4001)[:, None]  # fractions of each range
+    obs = jnp.asarray(np.asarray(p.lo) + grid * np.asarray(p.hi - p.lo), jnp.float32)
+    spikes = np.stack([np.asarray(enc.encode(o, p, cfg, 20, 1e-3)) for o in obs[::8]] +
+                      [np.asarray(enc.encode(o, p, cfg, 20, 1e-3)) for o in obs[1::8]])
+    per_variable = (spikes.sum(1) > 0).reshape(len(spikes), 6, cfg.n_per_variable).sum(-1)  # (windows, 6)
+    bound = enc.max_active_inputs(cfg, 20, 1e-3)
+    assert bound % 6 == 0 and per_variable.max() * 6 == bound

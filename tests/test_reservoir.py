@@ -86,6 +86,31 @@ def test_input_current_forms_against_the_exact_sums():
     assert (spikes @ (m > 0)).max() >= 8  # sums of many synapses, where the roundings could differ
 
 
+def test_active_inputs_give_the_full_sum_and_nan_beyond_the_bound():
+    """The multiplicities' product over the window's active inputs (`max_active`) is the product
+    over all inputs bit for bit, in `input_current` and in the fused window's kernel (against
+    the scan over all inputs); a window with more active inputs than the bound gets NaN
+    currents and counts (in both forms), never a partial sum."""
+    cfg = ReservoirConfig(n_neurons=64, noise_pA=100.0, weight_pA=300.0, input_product="multiplicities")
+    p = res.init_params(jax.random.key(5), cfg, 60)
+    active = np.sort(np.random.default_rng(0).choice(60, 24, replace=False))
+    spikes = np.zeros((20, 60), np.float32)
+    spikes[:, active] = np.asarray(jax.random.uniform(jax.random.key(6), (20, 24)) < 0.4, np.float32)
+    spikes[0, active] = 1.0  # all 24 spike
+    full = dataclasses.replace(cfg, compact_inputs=False)
+    current = lambda c, k: np.asarray(jax.jit(lambda s: res.input_current(s, p, c, k))(spikes))
+    np.testing.assert_array_equal(current(cfg, 24), current(full, None))
+    assert np.isnan(current(cfg, 23)).all()
+    run = lambda c, form, k: jax.jit(lambda s, key: res.run_window(
+        res.init_state(c), s, p, dataclasses.replace(c, window_form=form), key, k))(spikes, jax.random.key(1))
+    scan = run(full, "scan", None)
+    assert float(scan[1].sum()) > 20
+    for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(run(cfg, "fused", 24))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for form in ("scan", "fused"):
+        assert np.isnan(np.asarray(run(cfg, form, 23)[1])).all()
+
+
 def test_noise_option():
     cfg = ReservoirConfig(n_neurons=50, noise_pA=200.0)
     p = res.init_params(jax.random.key(0), cfg, 60)

@@ -24,14 +24,14 @@ from airhockey_jax.agent import reservoir as res
 from airhockey_jax.config import N_OBS, AgentConfig
 
 
-def encoder_counts(state: res.NeuronState, in_spikes, params: res.ReservoirParams, cfg, key=None):
+def encoder_counts(state: res.NeuronState, in_spikes, params: res.ReservoirParams, cfg, key=None, max_active=None):
     """`reservoir.model=none`: no reservoir; the window's counts are the encoder's own (n_inputs,)."""
-    del params, cfg, key
+    del params, cfg, key, max_active
     return state, in_spikes.sum(0)
 
 
 # reservoir.model (config.RESERVOIR_MODELS) -> the window function
-# (state, in_spikes (T, n_inputs), params, cfg, key) -> (state, counts)
+# (state, in_spikes (T, n_inputs), params, cfg, key, max_active) -> (state, counts)
 WINDOWS = {"adex": res.run_window, "rate": res.rate_window, "none": encoder_counts}
 
 
@@ -51,6 +51,8 @@ class Agent:
         self.n_window = cfg.reservoir.window_steps(control_dt_s)
         self.n_inputs = N_OBS * cfg.encoder.n_per_variable
         self.window = WINDOWS[cfg.reservoir.model]
+        # at most this many of the encoder's inputs spike in one window (reservoir.input_current)
+        self.max_active = enc.max_active_inputs(cfg.encoder, self.n_window, cfg.reservoir.dt_ms * 1e-3)
 
     def init_reservoir(self, key, mismatch_cv=None) -> res.ReservoirParams:
         """A reservoir: its neurons' mismatched parameters and fixed random input synapses
@@ -65,7 +67,7 @@ class Agent:
         """One window of the reservoir on `obs`: (state with the new filtered counts, spike counts (N,));
         `key` draws the reservoir's noise."""
         spikes = enc.encode(obs, encoder, self.cfg.encoder, self.n_window, self.cfg.reservoir.dt_ms * 1e-3)
-        neurons, counts = self.window(state.neurons, spikes, reservoir, self.cfg.reservoir, key)
+        neurons, counts = self.window(state.neurons, spikes, reservoir, self.cfg.reservoir, key, self.max_active)
         return AgentState(neurons=neurons, filtered=ro.filter_counts(state.filtered, counts, self.cfg.readout)), counts
 
     def reset(self, obs, reservoir: res.ReservoirParams, encoder: enc.EncoderParams, window_keys=()) -> AgentState:

@@ -16,7 +16,7 @@ import math
 import chex
 import jax.numpy as jnp
 
-from airhockey_jax.config import EncoderConfig, TableConfig
+from airhockey_jax.config import N_OBS, EncoderConfig, TableConfig
 from airhockey_jax.physics.geometry import table_bounds_robot
 
 
@@ -68,6 +68,19 @@ def spike_trains(rates: jnp.ndarray, n_steps: int, dt_s: float, phase: float) ->
     t = jnp.arange(n_steps + 1, dtype=jnp.float32) * dt_s
     cum = jnp.floor(rates[None, :] * t[:, None] + phase)
     return cum[1:] - cum[:-1]
+
+
+def max_active_inputs(cfg: EncoderConfig, n_steps: int, dt_s: float) -> int:
+    """At most how many of the 6 n generators spike in one window of n_steps: generator j has
+    spiked by the window's end iff floor(r_j n_steps dt + phase) >= 1, i.e. r_j >= (1 - phase) /
+    (n_steps dt), i.e. its centre lies within d = sigma sqrt(2 ln(peak n_steps dt / (1 - phase)))
+    of the clipped value. The centres are spaced sigma / width_factor apart, so at most
+    floor(2 d width_factor / sigma) + 1 of them (and at most n) per variable; a relative margin
+    of 1e-3 on the rate and on d covers float32 rounding."""
+    margin = 1.0 + 1e-3
+    ratio = max(cfg.peak_rate_hz * n_steps * dt_s / (1.0 - cfg.phase) * margin, 1.0)
+    span = 2.0 * cfg.width_factor * math.sqrt(2.0 * math.log(ratio)) * margin
+    return N_OBS * min(cfg.n_per_variable, math.floor(span) + 1)
 
 
 def encode(obs, params: EncoderParams, cfg: EncoderConfig, n_steps: int, dt_s: float) -> jnp.ndarray:

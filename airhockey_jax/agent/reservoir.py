@@ -130,30 +130,60 @@ def neuron_step(state: NeuronState, input_pA, params: ReservoirParams, cfg: Rese
     return new, spikes.astype(jnp.float32)
 
 
-def input_current(in_spikes, params: ReservoirParams, cfg: ReservoirConfig):
+def active_inputs(in_spikes, in_multiplicity, k: int):
+    """The window's spiking inputs, at most k of them (`encoder.max_active_inputs`), compacted:
+    in_spikes (T, n_inputs), in_multiplicity (n_inputs, N) -> (their spike counts (T, k), their
+    rows (k, N), whether more than k inputs spiked). The j-th active input in generator order is
+    the one of rank j in the inputs' running count of active ones; unused slots read input 0
+    with zero counts, so sum_j S_j m_ij over the k slots is the sum over all inputs."""
+    active = (in_spikes != 0).any(0)
+    rank = jnp.cumsum(active) - 1
+    slot = active[None, :] & (rank[None, :] == jnp.arange(k)[:, None])  # (k, n_inputs), one-hot rows
+    index = (slot * jnp.arange(in_spikes.shape[-1])[None, :]).sum(1)
+    counts = jnp.where(slot.any(1)[None, :], in_spikes[:, index], 0)
+    return counts, in_multiplicity[index], rank[-1] >= k
+
+
+def synapse_terms(in_spikes, params: ReservoirParams, cfg: ReservoirConfig, max_active: int | None = None):
+    """The multiplicities' product's terms, input_current's sum w_i sum_j S_j m_ij, over the
+    window's active inputs where `max_active` bounds them and `cfg.compact_inputs` (else over
+    all): (counts S (T, K) int8, multiplicities m (K, N) int8, weights w (N,), whether more than
+    max_active inputs spiked: then the sum is partial, and the callers give NaN)."""
+    spikes, multiplicity, overflow = in_spikes.astype(jnp.int8), params.in_multiplicity, jnp.bool_(False)
+    if cfg.compact_inputs and max_active is not None and max_active < in_spikes.shape[-1]:
+        spikes, multiplicity, overflow = active_inputs(spikes, multiplicity, max_active)
+    return spikes, multiplicity, params.in_weight_pA, overflow
+
+
+def input_current(in_spikes, params: ReservoirParams, cfg: ReservoirConfig, max_active: int | None = None):
     """The DPI jumps tau_syn sum_j w_ij S_j(t) of a window's steps: in_spikes (T, n_inputs) spike
     counts -> (T, N) pA. `cfg.input_product` (resolved): "weights" sums S_j w_ij in float32,
     rounded synapse by synapse; "multiplicities" computes w_i sum_j S_j m_ij, the integer sum
-    exact (an int8 x int8 -> int32 product; the config bounds the counts), rounded once."""
+    exact (an int8 x int8 -> int32 product; the config bounds the counts) and over the active
+    inputs only (`synapse_terms`; NaN where more than max_active spiked), rounded once."""
     if cfg.input_product == "weights":
         return in_spikes @ params.w_in_pA.T
-    counts = jnp.dot(in_spikes.astype(jnp.int8), params.in_multiplicity, preferred_element_type=jnp.int32)
-    return counts.astype(params.in_weight_pA.dtype) * params.in_weight_pA
+    spikes, multiplicity, weight, overflow = synapse_terms(in_spikes, params, cfg, max_active)
+    current = jnp.dot(spikes, multiplicity, preferred_element_type=jnp.int32).astype(weight.dtype) * weight
+    return jnp.where(overflow, jnp.nan, current)
 
 
-def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None):
-    """Integrate one control window: in_spikes (T, n_inputs) -> (state, spike counts (N,)).
+def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None,
+               max_active: int | None = None):
+    """Integrate one control window: in_spikes (T, n_inputs) -> (state, spike counts (N,));
+    `max_active`: at most that many inputs spike in the window (`synapse_terms`; a window with more
+    gives NaN counts, which the sweep reports).
 
     The input synapses are linear, so the window's input currents are one (T, n_inputs) x
     (n_inputs, N) product before the time loop (`input_current`), which then holds only the
     element-wise neuron dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps
     at a time (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll`
-    steps (`"fused"`: one XLA kernel a block; the window of a control step is one block). The
+    steps (`"fused"`: one XLA kernel a block; the window of a control step is one block), which
+    with the multiplicities' product sums its terms (`synapse_terms`) inside the kernel. The
     two forms give the same numbers.
     """
     cfg = cfg.resolve(jax.default_backend())
     n_steps = in_spikes.shape[0]
-    input_pA = input_current(in_spikes, params, cfg)
     noise = cfg.noise_pA * jax.random.normal(key, (n_steps, cfg.n_neurons)) if cfg.noise_pA > 0.0 else None
     factors = step_factors(params, cfg)
     if cfg.window_form == "scan":
@@ -161,41 +191,65 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
             i_in, nz = xs
             return neuron_step(s, i_in, params, cfg, nz, factors)
 
-        xs = (input_pA, jnp.zeros((n_steps, 1)) if noise is None else noise)
+        xs = (input_current(in_spikes, params, cfg, max_active), jnp.zeros((n_steps, 1)) if noise is None else noise)
         state, spikes = jax.lax.scan(body, state, xs, unroll=cfg.scan_unroll)
-        return state, spikes.sum(0)
+        return state, jnp.where(_overflow(in_spikes, params, cfg, max_active), jnp.nan, spikes.sum(0))
 
+    # the kernel's input per step: the currents, or the multiplicities' terms summed in it
+    overflow = _overflow(in_spikes, params, cfg, max_active)
+    if cfg.input_product == "weights":
+        per_step, shared = input_current(in_spikes, params, cfg), None
+    else:
+        spikes, multiplicity, weight, _ = synapse_terms(in_spikes, params, cfg, max_active)
+        per_step, shared = spikes.astype(jnp.float32), (multiplicity.astype(jnp.float32), weight)
     block = min(cfg.scan_unroll, n_steps)
     n_blocks, rest = divmod(n_steps, block)
-    steps = lambda s, xs: fused_steps(s, xs[0], xs[1], params, cfg, factors)
+    steps = lambda s, xs: fused_steps(s, xs[0], xs[1], params, cfg, factors, shared)
     blocks = lambda x, a, b: None if x is None else x[a:b].reshape((-1, block) + x.shape[1:])
-    xs = (blocks(input_pA, 0, n_blocks * block), blocks(noise, 0, n_blocks * block))
+    xs = (blocks(per_step, 0, n_blocks * block), blocks(noise, 0, n_blocks * block))
     if n_blocks == 1:
         state, counts = steps(state, jax.tree.map(lambda x: x[0], xs))
     else:
         state, counts = jax.lax.scan(steps, state, xs)
         counts = counts.sum(0)
     if rest:
-        state, tail = steps(state, (input_pA[-rest:], None if noise is None else noise[-rest:]))
+        state, tail = steps(state, (per_step[-rest:], None if noise is None else noise[-rest:]))
         counts = counts + tail
-    return state, counts
+    return state, jnp.where(overflow, jnp.nan, counts)
 
 
-def fused_steps(state: NeuronState, input_pA, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,
-                factors: StepFactors):
-    """`neuron_step` over input_pA's T steps (noise_pA (T, N) or None), written out as one
-    expression whose five outputs (four currents, the counts) XLA's CPU compiler computes in one
-    kernel (`one_kernel`; left to itself it gives each output its own kernel and stores every
-    step's sigmoid): -> (state, spike counts (N,))."""
+def _overflow(in_spikes, params: ReservoirParams, cfg: ReservoirConfig, max_active: int | None):
+    """Whether more inputs spiked in the window than `synapse_terms` sums over (a NaN window):
+    a NaN current alone would read as a silent neuron (comparisons with NaN are false)."""
+    return jnp.bool_(False) if cfg.input_product == "weights" else synapse_terms(in_spikes, params, cfg, max_active)[3]
 
-    def steps(s, i_in, noise, p, f):
+
+def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,
+                factors: StepFactors, synapses=None):
+    """`neuron_step` over T steps (noise_pA (T, N) or None), written out as one expression whose
+    five outputs (four currents, the counts) XLA's CPU compiler computes in one kernel
+    (`one_kernel`; left to itself it gives each output its own kernel and stores every step's
+    sigmoid): -> (state, spike counts (N,)). per_step is the input currents (T, N) pA, or with
+    `synapses` = (m (K, N), w (N,)) the counts S (T, K) of the multiplicities' terms
+    (`synapse_terms`): each step's input w_i sum_k S_k m_ki, summed in the kernel in float32,
+    exact for these integers (below 2^24), then rounded once as `input_current` rounds it."""
+
+    def steps(s, x, noise, syn, p, f):
         counts = jnp.zeros_like(s.i_mem_pA)
-        for t in range(i_in.shape[-2]):
-            s, spikes = neuron_step(s, i_in[..., t, :], p, cfg, 0.0 if noise is None else noise[..., t, :], f)
+        for t in range(x.shape[-2]):
+            if syn is None:
+                i_in = x[..., t, :]
+            else:
+                m, w = syn
+                i_in = x[..., t, 0, None] * m[..., 0, :]
+                for k in range(1, m.shape[-2]):
+                    i_in = i_in + x[..., t, k, None] * m[..., k, :]
+                i_in = jax.lax.reduce_precision(i_in * w, 8, 23)  # rounded here, as input_current: no FMA across
+            s, spikes = neuron_step(s, i_in, p, cfg, 0.0 if noise is None else noise[..., t, :], f)
             counts = counts + spikes
         return s, counts
 
-    return one_kernel(steps)(state, input_pA, noise_pA, params, factors)
+    return one_kernel(steps)(state, per_step, noise_pA, synapses, params, factors)
 
 
 def lif_rate_per_ms(drive_pA, params: ReservoirParams, dt_ms: float = 1.0):
@@ -209,14 +263,16 @@ def lif_rate_per_ms(drive_pA, params: ReservoirParams, dt_ms: float = 1.0):
     return jnp.where(above, 1.0 / (params.refractory_ms + k * dt_ms), 0.0)
 
 
-def rate_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None):
+def rate_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None,
+                max_active: int | None = None):
     """`reservoir.model=rate`: the same units without spikes, a random-feature reservoir of the
     same size, input synapses and mismatch. The DPI synapse integrates the input as in
     `neuron_step`; each unit's window output is its expected spike count sum_t r(x_t) dt, with
     x = g [I_syn + I_dc]_+ and r the LIF rate `lif_rate_per_ms` (no adaptation, positive feedback
     or noise): in_spikes (T, n_inputs) -> (state, counts (N,), real-valued)."""
     del key
-    input_pA = input_current(in_spikes, params, cfg.resolve(jax.default_backend()))
+    cfg = cfg.resolve(jax.default_backend())
+    input_pA = input_current(in_spikes, params, cfg, max_active)
     decay = jnp.exp(-cfg.dt_ms / params.tau_syn_ms)
 
     def body(i_syn, i_in):
@@ -224,4 +280,4 @@ def rate_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Res
         return i_syn, lif_rate_per_ms(params.gain_ratio * jax.nn.relu(i_syn + cfg.dc_pA), params, cfg.dt_ms) * cfg.dt_ms
 
     i_syn, counts = jax.lax.scan(body, state.i_syn_pA, input_pA, unroll=cfg.scan_unroll)
-    return state.replace(i_syn_pA=i_syn), counts.sum(0)
+    return state.replace(i_syn_pA=i_syn), jnp.where(_overflow(in_spikes, params, cfg, max_active), jnp.nan, counts.sum(0))

@@ -24,11 +24,11 @@ L, N, U, D = (int(a) for a in sys.argv[1:5])
 OVERRIDES = sys.argv[5:]
 
 
-def product_only(state, in_spikes, params, cfg, key=None):
+def product_only(state, in_spikes, params, cfg, key=None, max_active=None):
     return state, (in_spikes @ params.w_in_pA.T).sum(0) * 1e-3
 
 
-def neither(state, in_spikes, params, cfg, key=None):
+def neither(state, in_spikes, params, cfg, key=None, max_active=None):
     return state, jnp.zeros(cfg.n_neurons) + in_spikes.sum() * 1e-3
 
 
