@@ -174,8 +174,8 @@ class EnvConfig:
     # kernels, package warp-lang)
     mjx_impl: str = "planar"
     # planar physics as: "xla" (elementwise XLA ops), "xla_grouped" (the same, the solver's
-    # warm-start contexts and line-search points each computed by one XLA kernel: faster on the
-    # CPU, the same arithmetic to float rounding), Pallas kernels over all lanes, one a "substep"
+    # warm-start contexts, line-search points and bracketing updates each computed by one XLA
+    # kernel: faster on the CPU, the same arithmetic to float rounding), Pallas kernels over all lanes, one a "substep"
     # or one a "control_step" (the controller and all substeps; on a CPU kernels run in Pallas's
     # slow interpreter, for tests), or "auto" (control_step on a GPU, else xla_grouped)
     planar_kernel: str = "auto"

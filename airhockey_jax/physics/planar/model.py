@@ -52,7 +52,8 @@ class PlanarModel:
     warmstart: bool
     refsafe: bool
     nearest_rims: bool  # the 6 rim pairs are alike: constrain only the nearest two (`contacts`)
-    # the warm start's contexts and the line search's cost points each from one XLA kernel
+    # the warm start's contexts, the line search's cost points and its bracketing updates (the
+    # last with the step it takes) each from one XLA kernel
     # (`one_kernel`; `EnvConfig.planar_kernel=xla_grouped`): for XLA's CPU compiler, not in Pallas kernels
     grouped: bool = False
 

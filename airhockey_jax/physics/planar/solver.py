@@ -175,11 +175,11 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
     hi, lo = where(lesser, p0, lo), where(lesser, lo, p0)
     swap = jnp.ones((), bool)
     in_bracket = lambda x, y: ((x < y) & (y < 0)) | ((x > y) & (y > 0))
-    for _ in range(pm.ls_iterations):
-        run = swap & ~((jnp.abs(lo.d0) < gtol_accept) & (lo.cost < p0.cost)) & ~((jnp.abs(hi.d0) < gtol_accept) & (hi.cost < p0.cost))
-        alphas = (newton(lo), newton(hi), 0.5 * (lo.alpha + hi.alpha))
-        pick = lambda k, _: jnp.where(k == 0, alphas[0], jnp.where(k == 1, alphas[1], alphas[2]))
-        lo_next, hi_next, mid = _points_looped(point, 3, pick, like, pm.grouped)
+    converged = lambda p: (jnp.abs(p.d0) < gtol_accept) & (p.cost < p0.cost)
+
+    def bracket(lo, hi, swap, lo_next, hi_next, mid):
+        """One bracketing update from the iteration's three new points."""
+        run = swap & ~converged(lo) & ~converged(hi)
         s1 = in_bracket(lo.d0, lo_next.d0)
         nlo = where(s1, lo_next, lo)
         s2 = in_bracket(nlo.d0, mid.d0)
@@ -194,7 +194,7 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
         nhi = where(s6, lo_next, nhi)
         nswap = s1 | s2 | s3 | s4 | s5 | s6
         cand = (lo_next, hi_next, mid)
-        conv = [(jnp.abs(c.d0) < gtol_accept) & (c.cost < p0.cost) for c in cand]
+        conv = [converged(c) for c in cand]
         costs = [jnp.where(cv, c.cost, jnp.inf) for cv, c in zip(conv, cand)]
         # argmin, first index on ties
         best = where((costs[1] < costs[0]) & (costs[1] <= costs[2]), cand[1], cand[0])
@@ -202,13 +202,31 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
         done = conv[0] | conv[1] | conv[2]
         nlo, nhi = where(done, best, nlo), where(done, best, nhi)
         nswap = nswap & ~done
-        lo, hi, swap = where(run, nlo, lo), where(run, nhi, hi), jnp.where(run, nswap, swap)
-    improved = (lo.cost < p0.cost) | (hi.cost < p0.cost)
-    alpha = jnp.where(lo.cost < hi.cost, lo.alpha, hi.alpha) * improved
-    qacc = axpy(alpha, search, ctx.qacc)
-    ma = axpy(alpha, mv, ctx.Ma)
-    jaref = [j + alpha * v for j, v in zip(ctx.jaref, jv)]
-    cjaref = [(jn + alpha * vn, jt + alpha * vt) for (jn, jt), (vn, vt) in zip(ctx.cjaref, cjv)]
+        return where(run, nlo, lo), where(run, nhi, hi), jnp.where(run, nswap, swap)
+
+    def finish(lo, hi):
+        """The step length of the better end (0 without improvement) and the context there."""
+        improved = (lo.cost < p0.cost) | (hi.cost < p0.cost)
+        alpha = jnp.where(lo.cost < hi.cost, lo.alpha, hi.alpha) * improved
+        qacc = axpy(alpha, search, ctx.qacc)
+        ma = axpy(alpha, mv, ctx.Ma)
+        jaref = [j + alpha * v for j, v in zip(ctx.jaref, jv)]
+        cjaref = [(jn + alpha * vn, jt + alpha * vt) for (jn, jt), (vn, vt) in zip(ctx.cjaref, cjv)]
+        return qacc, ma, jaref, cjaref
+
+    # grouped: each bracketing update, the last one with the final step, one XLA kernel (its
+    # outputs' shared chain of selections computed once, not again in each output's kernel)
+    group = one_kernel if pm.grouped else (lambda fn: fn)
+    for it in range(pm.ls_iterations):
+        alphas = (newton(lo), newton(hi), 0.5 * (lo.alpha + hi.alpha))
+        pick = lambda k, _: jnp.where(k == 0, alphas[0], jnp.where(k == 1, alphas[1], alphas[2]))
+        points = _points_looped(point, 3, pick, like, pm.grouped)
+        if it + 1 < pm.ls_iterations:
+            lo, hi, swap = group(bracket)(lo, hi, swap, *points)
+        else:
+            qacc, ma, jaref, cjaref = group(lambda *a: finish(*bracket(*a)[:2]))(lo, hi, swap, *points)
+    if pm.ls_iterations == 0:
+        qacc, ma, jaref, cjaref = group(finish)(lo, hi)
     return dataclasses.replace(ctx, qacc=qacc, Ma=ma, jaref=jaref, cjaref=cjaref)
 
 
