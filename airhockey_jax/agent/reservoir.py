@@ -201,7 +201,7 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
         per_step, shared = input_current(in_spikes, params, cfg), None
     else:
         spikes, multiplicity, weight, _ = synapse_terms(in_spikes, params, cfg, max_active)
-        per_step, shared = spikes.astype(jnp.float32), (multiplicity.astype(jnp.float32), weight)
+        per_step, shared = spikes.astype(jnp.float32), (multiplicity, weight)
     block = min(cfg.scan_unroll, n_steps)
     n_blocks, rest = divmod(n_steps, block)
     steps = lambda s, xs: fused_steps(s, xs[0], xs[1], params, cfg, factors, shared)
@@ -230,9 +230,10 @@ def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams,
     five outputs (four currents, the counts) XLA's CPU compiler computes in one kernel
     (`one_kernel`; left to itself it gives each output its own kernel and stores every step's
     sigmoid): -> (state, spike counts (N,)). per_step is the input currents (T, N) pA, or with
-    `synapses` = (m (K, N), w (N,)) the counts S (T, K) of the multiplicities' terms
+    `synapses` = (m (K, N) int8, w (N,)) the counts S (T, K) of the multiplicities' terms
     (`synapse_terms`): each step's input w_i sum_k S_k m_ki, summed in the kernel in float32,
-    exact for these integers (below 2^24), then rounded once as `input_current` rounds it."""
+    exact for these integers (below 2^24), then rounded once as `input_current` rounds it; the
+    kernel reads m as int8 (a quarter of float32's bytes) and the gather of its rows with it."""
 
     def steps(s, x, noise, syn, p, f):
         counts = jnp.zeros_like(s.i_mem_pA)
@@ -241,9 +242,9 @@ def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams,
                 i_in = x[..., t, :]
             else:
                 m, w = syn
-                i_in = x[..., t, 0, None] * m[..., 0, :]
+                i_in = x[..., t, 0, None] * m[..., 0, :].astype(x.dtype)
                 for k in range(1, m.shape[-2]):
-                    i_in = i_in + x[..., t, k, None] * m[..., k, :]
+                    i_in = i_in + x[..., t, k, None] * m[..., k, :].astype(x.dtype)
                 i_in = jax.lax.reduce_precision(i_in * w, 8, 23)  # rounded here, as input_current: no FMA across
             s, spikes = neuron_step(s, i_in, p, cfg, 0.0 if noise is None else noise[..., t, :], f)
             counts = counts + spikes
