@@ -225,8 +225,6 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
             lo, hi, swap = group(bracket)(lo, hi, swap, *points)
         else:
             qacc, ma, jaref, cjaref = group(lambda *a: finish(*bracket(*a)[:2]))(lo, hi, swap, *points)
-    if pm.ls_iterations == 0:
-        qacc, ma, jaref, cjaref = group(finish)(lo, hi)
     return dataclasses.replace(ctx, qacc=qacc, Ma=ma, jaref=jaref, cjaref=cjaref)
 
 
