@@ -221,7 +221,7 @@ def lif_agreement(agent: ExportedAgent, graph, observations: np.ndarray) -> dict
     spikes = np.stack([np.asarray(enc.encode(jnp.asarray(o), agent.condition.encoder, ecfg, steps, dt_s))
                        for o in observations])
     quiet = dataclasses.replace(rcfg, noise_pA=0.0)
-    window = lambda state, s: res.run_window(state, s, agent.reservoir, quiet)
+    window = lambda state, s: res.run_window(state, s, agent.reservoir, quiet, None, enc.max_active_inputs(ecfg, steps, dt_s))
     _, adex = jax.lax.scan(window, res.init_state(quiet), jnp.asarray(spikes))
     adex, lif = np.asarray(adex), lif_window_counts(graph, spikes, dt_s)
     corr = np.corrcoef(adex.ravel(), lif.ravel())[0, 1] if adex.std() > 0 and lif.std() > 0 else float("nan")
