@@ -51,7 +51,7 @@ class Agent:
         self.n_window = cfg.reservoir.window_steps(control_dt_s)
         self.n_inputs = N_OBS * cfg.encoder.n_per_variable
         self.window = WINDOWS[cfg.reservoir.model]
-        # at most this many of the encoder's inputs spike in one window (reservoir.input_current)
+        # at most this many of the encoder's inputs spike in one window (reservoir.synapse_terms)
         self.max_active = enc.max_active_inputs(cfg.encoder, self.n_window, cfg.reservoir.dt_ms * 1e-3)
 
     def init_reservoir(self, key, mismatch_cv=None) -> res.ReservoirParams:

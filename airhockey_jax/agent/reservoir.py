@@ -155,17 +155,34 @@ def synapse_terms(in_spikes, params: ReservoirParams, cfg: ReservoirConfig, max_
     return spikes, multiplicity, params.in_weight_pA, overflow
 
 
+def window_terms(in_spikes, params: ReservoirParams, cfg: ReservoirConfig, max_active: int | None = None):
+    """`synapse_terms` under `cfg.input_product` (resolved) "multiplicities", None under
+    "weights", and whether more than max_active inputs spiked (never under "weights"): what a
+    window computes once and its currents (`currents`) and NaN check read."""
+    if cfg.input_product == "weights":
+        return None, jnp.bool_(False)
+    *terms, overflow = synapse_terms(in_spikes, params, cfg, max_active)
+    return tuple(terms), overflow
+
+
+def currents(in_spikes, params: ReservoirParams, terms) -> jnp.ndarray:
+    """(T, N) pA: the float32 spikes x weights product where `terms` is None, else w_i sum_j S_j
+    m_ij of the terms (counts, multiplicities, weights) as an int8 x int8 -> int32 product
+    rounded once."""
+    if terms is None:
+        return in_spikes @ params.w_in_pA.T
+    spikes, multiplicity, weight = terms
+    return jnp.dot(spikes, multiplicity, preferred_element_type=jnp.int32).astype(weight.dtype) * weight
+
+
 def input_current(in_spikes, params: ReservoirParams, cfg: ReservoirConfig, max_active: int | None = None):
     """The DPI jumps tau_syn sum_j w_ij S_j(t) of a window's steps: in_spikes (T, n_inputs) spike
     counts -> (T, N) pA. `cfg.input_product` (resolved): "weights" sums S_j w_ij in float32,
     rounded synapse by synapse; "multiplicities" computes w_i sum_j S_j m_ij, the integer sum
     exact (an int8 x int8 -> int32 product; the config bounds the counts) and over the active
     inputs only (`synapse_terms`; NaN where more than max_active spiked), rounded once."""
-    if cfg.input_product == "weights":
-        return in_spikes @ params.w_in_pA.T
-    spikes, multiplicity, weight, overflow = synapse_terms(in_spikes, params, cfg, max_active)
-    current = jnp.dot(spikes, multiplicity, preferred_element_type=jnp.int32).astype(weight.dtype) * weight
-    return jnp.where(overflow, jnp.nan, current)
+    terms, overflow = window_terms(in_spikes, params, cfg, max_active)
+    return jnp.where(overflow, jnp.nan, currents(in_spikes, params, terms))
 
 
 def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: ReservoirConfig, key=None,
@@ -175,7 +192,7 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
     gives NaN counts, which the sweep reports).
 
     The input synapses are linear, so the window's input currents are one (T, n_inputs) x
-    (n_inputs, N) product before the time loop (`input_current`), which then holds only the
+    (n_inputs, N) product before the time loop (`currents`), which then holds only the
     element-wise neuron dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps
     at a time (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll`
     steps (`"fused"`: one XLA kernel a block; the window of a control step is one block), which
@@ -186,22 +203,23 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
     n_steps = in_spikes.shape[0]
     noise = cfg.noise_pA * jax.random.normal(key, (n_steps, cfg.n_neurons)) if cfg.noise_pA > 0.0 else None
     factors = step_factors(params, cfg)
+    # NaN counts where the window overflowed: a NaN current alone would read as a silent neuron
+    # (comparisons with NaN are false)
+    terms, overflow = window_terms(in_spikes, params, cfg, max_active)
     if cfg.window_form == "scan":
         def body(s, xs):
             i_in, nz = xs
             return neuron_step(s, i_in, params, cfg, nz, factors)
 
-        xs = (input_current(in_spikes, params, cfg, max_active), jnp.zeros((n_steps, 1)) if noise is None else noise)
+        xs = (currents(in_spikes, params, terms), jnp.zeros((n_steps, 1)) if noise is None else noise)
         state, spikes = jax.lax.scan(body, state, xs, unroll=cfg.scan_unroll)
-        return state, jnp.where(_overflow(in_spikes, params, cfg, max_active), jnp.nan, spikes.sum(0))
+        return state, jnp.where(overflow, jnp.nan, spikes.sum(0))
 
     # the kernel's input per step: the currents, or the multiplicities' terms summed in it
-    overflow = _overflow(in_spikes, params, cfg, max_active)
-    if cfg.input_product == "weights":
-        per_step, shared = input_current(in_spikes, params, cfg), None
+    if terms is None:
+        per_step, shared = currents(in_spikes, params, None), None
     else:
-        spikes, multiplicity, weight, _ = synapse_terms(in_spikes, params, cfg, max_active)
-        per_step, shared = spikes.astype(jnp.float32), (multiplicity, weight)
+        per_step, shared = terms[0].astype(jnp.float32), terms[1:]
     block = min(cfg.scan_unroll, n_steps)
     n_blocks, rest = divmod(n_steps, block)
     steps = lambda s, xs: fused_steps(s, xs[0], xs[1], params, cfg, factors, shared)
@@ -216,12 +234,6 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
         state, tail = steps(state, (per_step[-rest:], None if noise is None else noise[-rest:]))
         counts = counts + tail
     return state, jnp.where(overflow, jnp.nan, counts)
-
-
-def _overflow(in_spikes, params: ReservoirParams, cfg: ReservoirConfig, max_active: int | None):
-    """Whether more inputs spiked in the window than `synapse_terms` sums over (a NaN window):
-    a NaN current alone would read as a silent neuron (comparisons with NaN are false)."""
-    return jnp.bool_(False) if cfg.input_product == "weights" else synapse_terms(in_spikes, params, cfg, max_active)[3]
 
 
 def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,
@@ -273,7 +285,8 @@ def rate_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Res
     or noise): in_spikes (T, n_inputs) -> (state, counts (N,), real-valued)."""
     del key
     cfg = cfg.resolve(jax.default_backend())
-    input_pA = input_current(in_spikes, params, cfg, max_active)
+    terms, overflow = window_terms(in_spikes, params, cfg, max_active)
+    input_pA = currents(in_spikes, params, terms)
     decay = jnp.exp(-cfg.dt_ms / params.tau_syn_ms)
 
     def body(i_syn, i_in):
@@ -281,4 +294,4 @@ def rate_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Res
         return i_syn, lif_rate_per_ms(params.gain_ratio * jax.nn.relu(i_syn + cfg.dc_pA), params, cfg.dt_ms) * cfg.dt_ms
 
     i_syn, counts = jax.lax.scan(body, state.i_syn_pA, input_pA, unroll=cfg.scan_unroll)
-    return state.replace(i_syn_pA=i_syn), jnp.where(_overflow(in_spikes, params, cfg, max_active), jnp.nan, counts.sum(0))
+    return state.replace(i_syn_pA=i_syn), jnp.where(overflow, jnp.nan, counts.sum(0))
