@@ -262,6 +262,11 @@ class ReservoirConfig:
     # over distinct generators (the Pong predecessor's `set_all_to_all`: about 3.6 generators
     # and total weight fan_in per neuron for 8 and 4)
     connectivity: str = "distinct"
+    # share of each neuron's input connections made through the chip's inhibitory (GABA-type)
+    # DPI synapse instead of its excitatory one: drawn per connection from the reservoir seed,
+    # their jumps subtract from the synapse current (same time constant and weight); 0 = all
+    # excitatory, the paper's "fixed random input synapses" read as one synapse type
+    inhibitory_fraction: float = 0.0
     dt_ms: float = 1.0
     tau_mem_ms: float = 20.0
     tau_syn_ms: float = 10.0
@@ -328,6 +333,8 @@ class ReservoirConfig:
               f"reservoir.connectivity must be 'distinct' or 'partition', got {self.connectivity!r}")
         for name in ("dt_ms", "tau_mem_ms", "tau_syn_ms", "tau_ahp_ms", "gain_ratio", "threshold_pA"):
             check(getattr(self, name) > 0, f"reservoir.{name} must be positive")
+        check(0.0 <= self.inhibitory_fraction <= 1.0,
+              f"reservoir.inhibitory_fraction must be in [0, 1], got {self.inhibitory_fraction}")
         check(self.refractory_ms >= 0 and self.mismatch_cv >= 0 and self.noise_pA >= 0,
               "reservoir.refractory_ms, mismatch_cv and noise_pA must be >= 0")
         check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")

@@ -1,6 +1,7 @@
 """What a run leaves a researcher: an agent as a file, a video of its episodes, live curves."""
 
 import csv
+import json
 import struct
 
 import numpy as np
@@ -132,3 +133,20 @@ def test_nir_graph_holds_the_readout_exactly_and_its_lif_form_is_the_reservoir_w
     # the default's AdEx terms make it differ: the agreement is a figure, reported
     default = export.lif_agreement(agent, graph, obs)
     assert default["equal_counts"] < same["equal_counts"] and np.isfinite(default["count_correlation"])
+
+
+def test_mechanism_measures_a_finished_run_and_refuses_unknown_conditions(finished, tmp_path):
+    from airhockey_jax.analysis import mechanism
+
+    run, out, _ = finished
+    with pytest.raises(ConfigError, match="no condition"):
+        mechanism.analyse(str(out), ["nope"], out_dir=str(tmp_path / "m"))
+    with pytest.raises(ConfigError, match="updates must be >= 2"):
+        mechanism.analyse(str(out), updates=1, out_dir=str(tmp_path / "m"))
+    assert not (tmp_path / "m").exists()  # nothing written before the arguments are checked
+    got = mechanism.analyse(str(out), ["lateral"], updates=2, out_dir=str(tmp_path / "m"), log=lambda s: None)
+    lane = got["conditions"]["lateral"]
+    assert len(lane["seeds"]) == run.n_seeds and lane["seeds"][0]["steps"] > 0
+    assert 0 < lane["mean"]["fisher_share_u"] <= 1 and lane["mean"]["rho"] is None  # no timing direction given
+    assert json.loads((tmp_path / "m" / "mechanism.json").read_text()) == got
+    assert (tmp_path / "m" / "mechanism_lateral.png").stat().st_size > 0

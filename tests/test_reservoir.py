@@ -71,6 +71,20 @@ def test_input_synapses_fan_in_and_multiplicity():
     np.testing.assert_array_equal(np.asarray(res.init_params(jax.random.key(3), cfg, 60).in_multiplicity), mult.T)
 
 
+def test_inhibitory_inputs_flip_the_sign_of_their_share_of_the_same_synapses_and_silence_a_neuron():
+    cfg = ReservoirConfig(mismatch_cv=0.0)
+    exc = np.asarray(res.init_params(jax.random.key(3), cfg, 60).in_multiplicity)
+    mixed = np.asarray(res.init_params(jax.random.key(3), dataclasses.replace(cfg, inhibitory_fraction=0.5), 60).in_multiplicity)
+    np.testing.assert_array_equal(np.abs(mixed), exc)  # the same synapses, the same draws
+    share = (mixed < 0).sum() / (mixed != 0).sum()
+    assert 0.45 < share < 0.55, share
+    all_inh = np.asarray(res.init_params(jax.random.key(3), dataclasses.replace(cfg, inhibitory_fraction=1.0), 60).in_multiplicity)
+    np.testing.assert_array_equal(all_inh, -exc)
+    # an inhibitory input lowers the drive: a neuron driven only through it never fires
+    one = dataclasses.replace(cfg, inhibitory_fraction=1.0)
+    assert _one_neuron(1000.0, one) == 0.0 and _one_neuron(1000.0, cfg) > 0.0
+
+
 def test_input_current_forms_against_the_exact_sums():
     """Both forms of the window's input currents against float64 sums of a mismatched reservoir's
     synapses: "multiplicities" is the exact integer sum times the neuron's weight rounded once to

@@ -5,14 +5,15 @@ synapse current I_syn, a membrane current I_mem with exponential-like positive f
 adaptation (AHP) current and a refractory period. `neuron_step` integrates, by forward Euler at
 dt = 1 ms,
 
-    tau_syn dI_syn/dt = -I_syn + tau_syn sum_j w_ij S_j(t)                 (DPI synapse)
+    tau_syn dI_syn/dt = -I_syn + tau_syn sum_j w_ij S_j(t)                 (DPI synapses)
     tau_mem dI_mem/dt = -I_mem + g [I_syn + I_dc - I_ahp]_+
                         + a I_mem sigmoid((I_mem - I_fb) / I_norm) + noise (membrane, AdEx feedback)
     tau_ahp dI_ahp/dt = -I_ahp + tau_ahp J_ahp sum_k delta(t - t_k)          (adaptation)
 
 with g = I_gain / I_tau; when I_mem reaches the threshold the neuron spikes, I_mem is reset and
 held for the refractory period. The input synapses are integer multiplicities m_ij of one
-mismatched DPI jump per neuron, w_ij = m_ij w_i (`input_current`). Every parameter of every
+mismatched DPI jump per neuron, w_ij = m_ij w_i (`input_current`); an inhibitory synapse
+(`ReservoirConfig.inhibitory_fraction`) has m_ij < 0, its current subtracting from the drive. Every parameter of every
 neuron carries multiplicative device mismatch x (1 + cv N(0, 1)) drawn per reservoir seed, and
 the fixed random feedforward input synapses (`ReservoirConfig.connectivity`: fan_in distinct
 inputs per neuron of integer multiplicity 1..max, or fan_in connections in total split into
@@ -70,6 +71,11 @@ def init_params(key, cfg: ReservoirConfig, n_inputs: int, mismatch_cv=None) -> R
         # draw multiplicities until fan_in connections are used: part k = min(m_k, fan_in - sum_{j<k} m_j)
         before = jnp.cumsum(mult, axis=1) - mult
         mult = jnp.clip(fan_in - before, 0.0, mult)
+    if cfg.inhibitory_fraction > 0:
+        # inhibitory connections (cfg.inhibitory_fraction of them) carry negative multiplicities;
+        # their draws come from a key of their own, so the other draws do not depend on the option
+        inhibitory = jax.random.uniform(jax.random.fold_in(key, 1), (n, fan_in)) < cfg.inhibitory_fraction
+        mult = jnp.where(inhibitory, -mult, mult)
     conn = jnp.zeros((n, n_inputs)).at[jnp.arange(n)[:, None], order].set(mult)
     keys = jax.random.split(k_mis, 7)
     mis = lambda k, v: v * jnp.clip(1.0 + cv * jax.random.normal(k, (n,)), 0.1, None)
