@@ -150,3 +150,18 @@ def test_mechanism_measures_a_finished_run_and_refuses_unknown_conditions(finish
     assert 0 < lane["mean"]["fisher_share_u"] <= 1 and lane["mean"]["rho"] is None  # no timing direction given
     assert json.loads((tmp_path / "m" / "mechanism.json").read_text()) == got
     assert (tmp_path / "m" / "mechanism_lateral.png").stat().st_size > 0
+
+
+def test_fig2c_reads_a_runs_table_back_and_refuses_mismatched_reports(finished, tmp_path):
+    run, out, summary = finished
+    names, success, untrained = viz.read_report(str(out))
+    _, _, _, _, metrics = load_run(str(out))
+    assert names == [c.name for c in run.conditions]
+    np.testing.assert_array_equal(success, np.asarray(metrics["success"]).astype(bool))
+    assert untrained == {n: v["success_before"] for n, v in summary["evaluation"].items()}
+    viz.fig2c([f"rule={out}", str(out)], str(tmp_path / "f.png"))
+    assert (tmp_path / "f.png").stat().st_size > 0
+    with pytest.raises(ConfigError, match="not the first report's"):
+        viz.fig2c([str(out), f"{out}+{out}"], str(tmp_path / "g.png"))
+    with pytest.raises(ConfigError, match="holds no episodes"):
+        viz.fig2c([str(tmp_path)], str(tmp_path / "h.png"))

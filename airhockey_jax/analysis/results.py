@@ -142,28 +142,44 @@ def episodes_csv(names, metrics) -> str:
 
 
 
-def plot_learning_curves(names, panels, success, path):
-    """Fig. 2c: mean and inter-quartile band over seeds of the smoothed success, a panel each."""
+def plot_learning_curves(names, panels, success, path, untrained=None, rows=None):
+    """Fig. 2c: mean and inter-quartile band over seeds of the smoothed success, a panel each;
+    the paper's target of each condition it reports as a star (at the episode by which the paper
+    reaches it, else at the end) on a dotted line, and `untrained` ({name: success}, the
+    untrained agent's evaluation) as a dashed line: a curve means learning only above it.
+    `rows`: [(label, success, untrained)] draws one row of panels per rule instead (same conditions)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    rows = rows or [(None, success, untrained)]
     order = list(dict.fromkeys(panels))
-    fig, axes = plt.subplots(1, len(order), figsize=(6 * len(order), 4), squeeze=False, sharey=True)
-    ep = np.arange(1, success.shape[-1] + 1)
-    for c, name in enumerate(names):
-        ax = axes[0, order.index(panels[c])]
-        smooth = moving_average(success[c].astype(np.float64))
-        lo, hi = np.percentile(smooth, [25, 75], axis=0)
-        (line,) = ax.plot(ep, smooth.mean(0), label=name)
-        ax.fill_between(ep, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
-    for ax, title in zip(axes[0], order):
-        ax.set(xlabel="episode", ylim=(-0.02, 1.02), title=title)
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[0, 0].set_ylabel(f"success ({SMOOTH_EPISODES}-episode moving average)")
-    fig.tight_layout()
+    fig, axes = plt.subplots(len(rows), len(order), figsize=(6 * len(order), 4 * len(rows)), squeeze=False, sharey=True)
+    targets = paper_targets()
+    for r, (label, succ, chance) in enumerate(rows):
+        ep = np.arange(1, succ.shape[-1] + 1)
+        for c, name in enumerate(names):
+            ax = axes[r, order.index(panels[c])]
+            smooth = moving_average(succ[c].astype(np.float64))
+            lo, hi = np.percentile(smooth, [25, 75], axis=0)
+            (line,) = ax.plot(ep, smooth.mean(0), label=name)
+            ax.fill_between(ep, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
+            if chance is not None and name in chance:
+                ax.axhline(chance[name], color=line.get_color(), ls="--", lw=0.9)
+            if name in targets:
+                level, episodes, _ = targets[name]
+                ax.axhline(level, color=line.get_color(), ls=":", lw=0.8)
+                ax.plot([episodes or ep[-1]], [level], marker="*", ms=11, color=line.get_color(), mec="k", mew=0.5)
+        for ax, title in zip(axes[r], order):
+            ax.set(xlabel="episode", ylim=(-0.02, 1.02), title=title if label is None else f"{title}: {label}")
+            ax.legend(fontsize=8, loc="lower right")
+            ax.grid(alpha=0.3)
+        axes[r, 0].set_ylabel(f"success ({SMOOTH_EPISODES}-episode moving average)")
+    if any(row[2] is not None for row in rows):
+        fig.text(0.5, 0.005, "dashed: the untrained agent's evaluation; star and dotted: the paper's figure",
+                 ha="center", fontsize=8)
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
     tmp = path + ".tmp.png"
     fig.savefig(tmp, dpi=120)
     plt.close(fig)
@@ -237,6 +253,8 @@ def write_all(layout: Layout, out_dir, metrics, before, after, wall_s, write=Tru
     episodes = "episodes.csv.gz" if gzip_episodes else "episodes.csv"
     atomic_write(os.path.join(out_dir, episodes), episodes_csv(names, metrics), compress=gzip_episodes)
     atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
-    plot_learning_curves(names, list(layout.panels), metrics["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
+    untrained = {name: v["success_before"] for name, v in summary["evaluation"].items()}
+    plot_learning_curves(names, list(layout.panels), metrics["success"], os.path.join(out_dir, "fig2c_learning_curves.png"),
+                         untrained)
     plot_policy(names, before_traj, after_traj, layout.control_dt_s, os.path.join(out_dir, "fig2ab_policy.png"))
     return summary

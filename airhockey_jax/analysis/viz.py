@@ -246,7 +246,19 @@ def main(argv=None):
     p_vid.add_argument("--untrained", action="store_true", help="the agent's initial readout instead of the trained one")
     p_vid.add_argument("--fps", type=float, default=25.0, help="frames per second (the control runs at 50)")
     p_vid.add_argument("--out", help="output path without extension (default RUN_DIR/videos/<condition>_seed<i>)")
+    p_fig = sub.add_parser("fig2c", help="Fig. 2c from reports (their episodes.csv.gz and summary.json), a row per report")
+    p_fig.add_argument("reports", nargs="+",
+                       help="report folders (`analysis.report --out`), each [LABEL=]DIR or [LABEL=]DIR+DIR (one row)")
+    p_fig.add_argument("--out", required=True)
     args = ap.parse_args(argv)
+    if args.figure == "fig2c":
+        from airhockey_jax.config import ConfigError
+
+        try:
+            fig2c(args.reports, args.out)
+        except ConfigError as e:
+            ap.error(str(e))
+        return
     if args.figure == "video":
         from airhockey_jax.config import ConfigError
 
@@ -296,6 +308,60 @@ def top_view(path: str, lead_s: float):
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.savefig(path, dpi=130)
     print(f"wrote {path}")
+
+
+def read_report(report_dir: str):
+    """(condition names, success (C, S, E) bool, the untrained agent's success per condition) of
+    a report folder (`analysis.report`: episodes.csv.gz and summary.json) or a run directory."""
+    import csv
+    import gzip
+    import json
+
+    from airhockey_jax.config import ConfigError
+
+    table = next((os.path.join(report_dir, f) for f in ("episodes.csv.gz", "episodes.csv")
+                  if os.path.isfile(os.path.join(report_dir, f))), None)
+    summary = os.path.join(report_dir, "summary.json")
+    if table is None or not os.path.isfile(summary):
+        raise ConfigError(f"{report_dir} holds no episodes.csv(.gz) and summary.json (a report or run directory)")
+    with (gzip.open(table, "rt") if table.endswith(".gz") else open(table)) as f:
+        rows = list(csv.DictReader(f))
+    names = list(dict.fromkeys(r["condition"] for r in rows))
+    n_seeds = 1 + max(int(r["seed"]) for r in rows)
+    n_ep = 1 + max(int(r["episode"]) for r in rows)
+    success = np.zeros((len(names), n_seeds, n_ep), bool)
+    for r in rows:
+        success[names.index(r["condition"]), int(r["seed"]), int(r["episode"])] = r["success"] == "1"
+    with open(summary) as f:
+        ev = json.load(f).get("evaluation", {})
+    return names, success, {n: v["success_before"] for n, v in ev.items()}
+
+
+def fig2c(reports, path: str):
+    """Fig. 2c of one or more reports of the same conditions, a row each: `LABEL=DIR` or `DIR`
+    (labelled by its folder name), DIR also `DIR1+DIR2` (one rule's reports side by side); the
+    paper's targets and each report's untrained agent as in `results.plot_learning_curves`."""
+    from airhockey_jax.analysis.results import plot_learning_curves
+    from airhockey_jax.config import ConfigError
+    from airhockey_jax.running.catalogue import conditions
+
+    rows, names = [], None
+    for item in reports:
+        label, _, d = item.rpartition("=") if "=" in item else (os.path.basename(os.path.normpath(item)), "", item)
+        parts = [read_report(one) for one in d.split("+")]  # DIR1+DIR2: one rule's reports side by side
+        if len({p[1].shape[1:] for p in parts}) > 1:
+            raise ConfigError(f"{d}: the reports differ in seeds or episodes")
+        n = [x for p in parts for x in p[0]]
+        success = np.concatenate([p[1] for p in parts])
+        before = {k: v for p in parts for k, v in p[2].items()}
+        if names is not None and n != names:
+            raise ConfigError(f"{d} has conditions {n}, not the first report's {names}")
+        names = names or n
+        rows.append((label, success, before))
+    declared = conditions()
+    panels = [declared.get(n, {}).get("panel", "") or "conditions" for n in names]
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    plot_learning_curves(names, panels, None, path, rows=rows)
 
 
 if __name__ == "__main__":
