@@ -125,6 +125,9 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
 
     assert runner.run == run
     metrics = empty_metrics(run)
+    if prior.damaged:
+        log(f"{', '.join(prior.damaged)} in {out_dir} do not match the run (truncated or damaged); rebuilding the "
+            "results from the last checkpoint")
 
     t0 = time.time()
     # the training chunk compiles on a helper thread, from the state's shapes and shardings, while

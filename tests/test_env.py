@@ -256,3 +256,28 @@ def test_negative_time_limit_rejected():
 
     with pytest.raises(ConfigError, match="time_limit_s"):
         make_train(TrainConfig(env=EnvConfig(time_limit_s=-1.0)))
+
+
+def test_the_env_refuses_actions_and_starts_it_can_see_and_flags_those_it_cannot():
+    import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic: the check is the env's, not the physics')
+
+    env = AirHockeyEnv(EnvConfig(mjx_impl="kinematic"))
+    obs, state = env.reset_to([1.0, 0.0], [0.0, 0.0])
+    for bad in (2, -1, 0.7, float("nan"), [0, 1], "1"):
+        with pytest.raises(ValueError, match="action must be"):
+            env.step(state, bad)
+    for xy, vxy, match in (([5.0, 5.0], [0.0, 0.0], "outside the table"), ([1.0], [0.0, 1.0], r"shape \(2,\)"),
+                           ([1.0, 0.0], [0.0, 1.0, 2.0], r"puck_vxy must have shape"),
+                           ([1.0, float("nan")], [0.0, 0.0], "finite")):
+        with pytest.raises(ValueError, match=match):
+            env.reset_to(xy, vxy)
+    step = jax.jit(env.step)
+    _, moved, _, _, info = step(state, jnp.int32(1))
+    assert bool(info.valid_action) and int(moved.action) == 1
+    for bad in (2, -1):  # under jit: no third action, the running primitive goes on, and the step says so
+        _, held, _, _, info = step(moved, jnp.int32(bad))
+        assert not bool(info.valid_action) and int(held.action) == 1
+    _, held, _, _, info = jax.jit(env.step)(moved, jnp.float32(0.7))
+    assert not bool(info.valid_action) and int(held.action) == 1
+    _, home, _, _, info = jax.jit(env.step)(moved, jnp.float32(0.0))
+    assert bool(info.valid_action) and int(home.action) == 0

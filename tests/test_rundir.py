@@ -156,7 +156,7 @@ def test_non_finite_learned_state_stops_the_run(tmp_path):
 def test_a_run_too_large_for_memory_is_refused_before_compiling(tmp_path):
     from airhockey_jax.running.runner import MEMORY_SHARE, device_memory_bytes, estimated_bytes_per_device
 
-    with _Compiles() as c, pytest.raises(ConfigError, match="GiB per device"):
+    with _Compiles() as c, pytest.raises(ConfigError, match="GiB of host memory"):
         execute(tiny_run(n_seeds=10**9), str(tmp_path), log=lambda s: None)
     # a run whose lower bound fits the memory but not its share (the compiler needs the rest)
     per_lane_pair = estimated_bytes_per_device(tiny_run(n_seeds=1))  # two conditions, one seed each
@@ -165,6 +165,19 @@ def test_a_run_too_large_for_memory_is_refused_before_compiling(tmp_path):
     with pytest.raises(ConfigError, match=r"more than 50% of its"):
         execute(tiny_run(n_seeds=seeds), str(tmp_path), log=lambda s: None)
     assert c.n == 0 and not any(tmp_path.iterdir())
+
+
+def test_the_memory_guard_counts_the_host_memory_the_cpu_devices_share(tmp_path, monkeypatch):
+    """Two host devices that each fit half the host's memory do not fit it together."""
+    from airhockey_jax.running import runner as runner_lib
+
+    per_lane_pair = runner_lib.estimated_bytes_per_device(tiny_run(n_seeds=1))  # one device here
+    seeds = 2 * int(0.375 * runner_lib.device_memory_bytes() / per_lane_pair)  # all lanes: 0.75 of the host
+    monkeypatch.setattr(runner_lib, "mesh_size", lambda run, visible: 2)
+    per_device = runner_lib.estimated_bytes_per_device(tiny_run(n_seeds=seeds))
+    assert per_device < runner_lib.MEMORY_SHARE * runner_lib.device_memory_bytes() < 2 * per_device
+    with pytest.raises(ConfigError, match=r"of host memory \(2 CPU device\(s\) sharing it\)"):
+        runner_lib.check_memory(tiny_run(n_seeds=seeds))
 
 
 def test_interrupt_prints_one_line_with_the_way_to_resume(tmp_path, monkeypatch, capsys):
@@ -224,6 +237,33 @@ def test_missing_results_are_rebuilt_and_analysis_trusts_the_fingerprint(tmp_pat
         with pytest.raises(ConfigError, match="1 evaluation episode"):
             write_video(str(tmp_path), None, None, None, 99)
     assert c.n == 0
+
+
+def test_damaged_results_of_a_complete_run_are_rebuilt_not_trusted(tmp_path):
+    """A truncated episodes.csv (cut mid-row or short of rows) and a damaged summary.json make a
+    complete run incomplete: the rerun names them and rebuilds both without training (the table byte for
+byte, the summary but for its clock)."""
+    from airhockey_jax.analysis.report import report
+
+    run = tiny_run()
+    execute(run, str(tmp_path), log=lambda s: None)
+    table, summary = (tmp_path / "episodes.csv").read_bytes(), (tmp_path / "summary.json").read_bytes()
+    for cut in (table[:len(table) // 2], table[:table.rindex(b"\n", 0, len(table) - 1) + 1]):  # mid-row; one row short
+        (tmp_path / "episodes.csv").write_bytes(cut)
+        (tmp_path / "summary.json").write_text('{"broken": ')
+        with _Compiles() as c, pytest.raises(ConfigError, match="summary.json is missing or damaged"):
+            report(str(tmp_path), ["lateral"], str(tmp_path / "report"), "tiny")
+        assert c.n == 0 and not (tmp_path / "report").exists()
+        logs = []
+        execute(run, str(tmp_path), log=logs.append)
+        assert any("episodes.csv, summary.json" in x and "rebuilding" in x for x in logs), logs
+        assert not any(x.startswith("[") for x in logs)  # no chunk trained again
+        assert (tmp_path / "episodes.csv").read_bytes() == table
+        untimed = lambda s: {k: v for k, v in json.loads(s).items() if k not in ("wall_s", "startup_s")}
+        assert untimed((tmp_path / "summary.json").read_bytes()) == untimed(summary)
+    logs = []
+    execute(run, str(tmp_path), log=logs.append)  # intact: complete, nothing to do
+    assert any("nothing to do" in x for x in logs)
 
 
 def test_a_full_disk_while_saving_stops_in_one_line_and_leaves_no_temporary(tmp_path, monkeypatch, capsys):

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from airhockey_jax.analysis import results
-from airhockey_jax.analysis.saved import load_run
+from airhockey_jax.analysis.saved import check_finished, load_run, read_run
 from airhockey_jax.config import ConfigError, readout_of
 from airhockey_jax.running import catalogue, rundir
 from airhockey_jax.running.experiment import compose, to_dict
@@ -96,7 +96,16 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
 
     if profile_episodes < 1:
         raise ConfigError(f"profile_episodes must be >= 1, got {profile_episodes}")
-    run, runner, fresh, state, metrics = load_run(run_dir, compilation_cache)
+    run = read_run(run_dir)
+    check_finished(run_dir, run)  # before the summary: an unfinished run has none yet
+    if wall_s is None:
+        try:
+            with open(os.path.join(run_dir, "summary.json")) as f:
+                wall_s = json.load(f)["wall_s"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise ConfigError(f"{run_dir}: summary.json is missing or damaged; rerun the run's sweep command, which "
+                              "rebuilds it from the last checkpoint, or give the run's wall time with --wall-s") from None
+    run, runner, fresh, state, metrics = load_run(run_dir, compilation_cache, run)
     have = [c.name for c in run.conditions]
     wanted = [f"{n}@{variant}" if variant else n for n in names]
     missing = [n for n in wanted if n not in have]
@@ -113,8 +122,6 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
     conds = lane_pick(runner.conditions)
     # only these lanes, with the run's own evaluation keys
     before, after = (runner.grid(runner.evaluate_lanes(lane_pick(st), conds), len(idx)) for st in (fresh, state))
-    if wall_s is None:
-        wall_s = json.load(open(os.path.join(run_dir, "summary.json")))["wall_s"]
     rules = {n: to_dict(readout_of(run.agent.readout, run.conditions[c])) for c, n in zip(idx, names)}
     extra = {"run_dir": os.path.normpath(run_dir), "variant": variant, "readout": rules}
     summary = results.write_all(layout(sub_run), out_dir, pick(metrics), before, after, wall_s=wall_s, gzip_episodes=True,

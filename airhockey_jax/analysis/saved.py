@@ -21,6 +21,16 @@ def read_run(run_dir: str):
     return build_run_config(rundir.run_config(run_dir, warn=lambda line: print(line, file=sys.stderr)))
 
 
+def check_finished(run_dir: str, run) -> list:
+    """The run's checkpoint steps (newest first); ConfigError unless its last chunk is checkpointed."""
+    steps = rundir.checkpoint_steps(run_dir)
+    if not steps or steps[0] != run.n_episodes:
+        done = f"{steps[0]} of {run.n_episodes} episodes" if steps else f"none of {run.n_episodes} episodes"
+        raise ConfigError(f"{run_dir}: the run has not finished ({done} checkpointed); rerun its sweep command "
+                          "to finish it, then report")
+    return steps
+
+
 def load_run(run_dir: str, compilation_cache: bool = False, run=None):
     """(RunConfig, Runner, initial and final TrainState of every lane, metrics (C, S, E)) of a
     finished run; `compilation_cache`: use the run's persistent compilation cache (CLI only);
@@ -31,11 +41,7 @@ def load_run(run_dir: str, compilation_cache: bool = False, run=None):
     from airhockey_jax.running.runner import Runner, use_compilation_cache
 
     run = read_run(run_dir) if run is None else run
-    steps = rundir.checkpoint_steps(run_dir)
-    if not steps or steps[0] != run.n_episodes:
-        done = f"{steps[0]} of {run.n_episodes} episodes" if steps else f"none of {run.n_episodes} episodes"
-        raise ConfigError(f"{run_dir}: the run has not finished ({done} checkpointed); rerun its sweep command "
-                          "to finish it, then report")
+    steps = check_finished(run_dir, run)
     if compilation_cache:
         use_compilation_cache(run)
     runner = Runner(run)

@@ -10,8 +10,8 @@ one line and leaves the directory as it was:
   the run is then extended from its last checkpoint (the training loop does not depend on it).
 * `COMPLETE` is written last, after every result file; a rerun of a complete run with the same
   configuration reports it and exits without compiling. A run is complete only while its
-  results (`COMPLETE_FILES`) are all there: with one missing, a rerun rebuilds them from the
-  last checkpoint.
+  results (`COMPLETE_FILES`) are all there and match it (`damaged_results`: a truncated table, a
+  damaged summary): with one missing or damaged, a rerun rebuilds them from the last checkpoint.
 * A directory whose run never finished anything (a fingerprint, no checkpoint, no result: a
   failure while starting or compiling) holds nothing to lose: any configuration may start there.
 
@@ -125,6 +125,39 @@ class Prior:
     episodes_done: int = 0  # episodes of the newest checkpoint (0: none)
     run_episodes: int = 0  # n_episodes of the run the directory holds (0: none)
     complete: bool = False  # COMPLETE is there and the fingerprints are equal
+    damaged: tuple = ()  # result files of a complete run that do not match it (`damaged_results`): rebuilt
+
+
+def damaged_results(out_dir: str, n_rows: int) -> list:
+    """The complete run's result files that are not what the run wrote: an `episodes.csv` that is
+    not its header and n_rows rows of 6 fields (truncated, cut mid-row), a `summary.json` that is
+    not a JSON object, an empty `config.yaml`. Results are verified, not trusted by presence."""
+    bad = []
+    try:
+        with open(os.path.join(out_dir, "episodes.csv")) as f:
+            header = f.readline().strip().split(",")
+            rows = 0
+            for line in f:
+                if line.count(",") != 5 or not line.endswith("\n"):
+                    rows = -1
+                    break
+                rows += 1
+        if len(header) != 6 or rows != n_rows:
+            bad.append("episodes.csv")
+    except (OSError, UnicodeDecodeError):
+        bad.append("episodes.csv")
+    try:
+        with open(os.path.join(out_dir, "summary.json")) as f:
+            if not isinstance(json.load(f), dict):
+                bad.append("summary.json")
+    except (OSError, ValueError):
+        bad.append("summary.json")
+    try:
+        if os.path.getsize(os.path.join(out_dir, "config.yaml")) == 0:
+            bad.append("config.yaml")
+    except OSError:
+        bad.append("config.yaml")
+    return bad
 
 
 def checkpoint_steps(out_dir: str) -> list:
@@ -210,11 +243,16 @@ def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: in
                           f"shorten it (a run can only be extended: n_episodes >= {old_episodes})")
     complete = (new_episodes == old_episodes and os.path.exists(os.path.join(out_dir, COMPLETE))
                 and all(os.path.exists(os.path.join(out_dir, f)) for f in COMPLETE_FILES))
+    damaged = ()
+    if complete:
+        damaged = tuple(damaged_results(out_dir, len(fingerprint.get("conditions", ())) * fingerprint.get("n_seeds", 0)
+                                        * new_episodes))
+        complete = not damaged
     if not complete and (n_episodes - done) % chunk_episodes:
         raise ConfigError(f"{out_dir} holds a checkpoint after {done} episodes: the remaining {n_episodes - done} "
                           f"are not a whole number of chunks of chunk_episodes={chunk_episodes}; "
                           + resume_advice(n_episodes, done, trials_per_update))
-    return Prior(episodes_done=done, run_episodes=old_episodes, complete=complete)
+    return Prior(episodes_done=done, run_episodes=old_episodes, complete=complete, damaged=damaged)
 
 
 def begin(out_dir: str, fingerprint: dict) -> None:

@@ -250,10 +250,22 @@ MEMORY_SHARE = 0.5
 
 def check_memory(run: RunConfig) -> None:
     """Refuse, before compiling, a run whose lanes cannot fit the device's memory: their lower
-    bound (`estimated_bytes_per_device`) may take at most MEMORY_SHARE of it."""
+    bound (`estimated_bytes_per_device`) may take at most MEMORY_SHARE of it. The CPU's host
+    devices (`cpu_devices`) share the host's memory, so there the bound of all of them counts."""
     need, have = estimated_bytes_per_device(run), device_memory_bytes()
-    if have is not None and need > MEMORY_SHARE * have:
-        lanes = len(run.conditions) * run.n_seeds
+    if have is None:
+        return
+    lanes = len(run.conditions) * run.n_seeds
+    if jax.devices()[0].platform == "cpu":
+        devices = mesh_size(run, jax.device_count())
+        total = need * devices
+        if total > MEMORY_SHARE * have:
+            raise ConfigError(f"{lanes} lanes of {run.agent.reservoir.n_neurons} neurons need at least "
+                              f"{total / 2**30:.1f} GiB of host memory ({devices} CPU device(s) sharing it), more "
+                              f"than {MEMORY_SHARE:.0%} of its {have / 2**30:.1f} GiB (the rest is for XLA's "
+                              "temporaries, the compiler and the process); run fewer seeds, conditions or neurons")
+        return
+    if need > MEMORY_SHARE * have:
         raise ConfigError(f"{lanes} lanes of {run.agent.reservoir.n_neurons} neurons need at least "
                           f"{need / 2**30:.1f} GiB per device, more than {MEMORY_SHARE:.0%} of its "
                           f"{have / 2**30:.1f} GiB (the rest is for XLA's temporaries, the compiler and the "

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig
+from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig
 from airhockey_jax.physics import arm as arm_lib
 from airhockey_jax.physics import make_backend
 from airhockey_jax.physics.backend import PhysicsState
@@ -91,6 +91,30 @@ class StepInfo:
     success: jnp.ndarray  # bool: Eq. 2's first case
     distance_m: jnp.ndarray  # () mallet-puck distance d of Eq. 2
     finite: jnp.ndarray  # bool: the physics state is finite
+    valid_action: jnp.ndarray  # bool: the action was 0 or 1 (else the running primitive went on)
+
+
+def _concrete(x) -> bool:
+    """Whether x is a value here (not a tracer under jit/vmap), so it can be checked now."""
+    return not isinstance(x, jax.core.Tracer)
+
+
+def check_action(action) -> None:
+    """ValueError unless a concrete action is the scalar 0 (home) or 1 (forward); a traced one
+    cannot be seen here (`AirHockeyEnv.step` flags it in `StepInfo.valid_action`)."""
+    if not _concrete(action):
+        return
+    a = np.asarray(action)
+    if a.shape != () or not (np.issubdtype(a.dtype, np.number) or a.dtype == bool):
+        raise ValueError(f"action must be a scalar 0 (home) or 1 (forward), got {action!r} (shape {a.shape})")
+    if not (np.isfinite(a) and float(a) in (0.0, 1.0)):
+        raise ValueError(f"action must be 0 (home) or 1 (forward), got {action!r}")
+
+
+def action_is_valid(action) -> jnp.ndarray:
+    """Traced form of `check_action`: True where the action is 0 or 1 (an integer or a float)."""
+    a = jnp.asarray(action)
+    return (a == 0) | (a == 1)
 
 
 @chex.dataclass
@@ -121,7 +145,10 @@ class AirHockeyEnv:
 
     # ------------------------------------------------------------------ reset
     def reset_to(self, puck_xy, puck_vxy):
-        """Episode start with the puck at `puck_xy` (robot frame, m) moving at `puck_vxy` (m/s)."""
+        """Episode start with the puck at `puck_xy` (robot frame, m) moving at `puck_vxy` (m/s), each
+        of shape (2,). Concrete values are checked (ValueError: a wrong shape, a non-finite value, a
+        puck centre off the table); traced ones (under jit/vmap) cannot be, and are taken as given."""
+        self._check_start(puck_xy, puck_vxy)
         puck_xy = jnp.asarray(puck_xy, jnp.float32)
         qpos = self._qpos0.at[3:5].set(puck_xy - jnp.array([-ROBOT_BASE_WORLD_X_M, 0.0]))
         qvel = self._qvel0.at[3:5].set(jnp.asarray(puck_vxy, jnp.float32))
@@ -134,6 +161,21 @@ class AirHockeyEnv:
             step=jnp.zeros((), jnp.int32),
         )
         return self.observation(state), state
+
+    def _check_start(self, puck_xy, puck_vxy) -> None:
+        for name, v in (("puck_xy", puck_xy), ("puck_vxy", puck_vxy)):
+            if _concrete(v):
+                a = np.asarray(v, dtype=float) if np.ndim(v) else np.asarray([v], dtype=float)
+                if a.shape != (2,):
+                    raise ValueError(f"{name} must have shape (2,) (x, y in the robot frame), got shape {np.shape(v)}")
+                if not np.all(np.isfinite(a)):
+                    raise ValueError(f"{name} must be finite, got {list(a)}")
+        if _concrete(puck_xy):
+            x, y = (float(c) for c in np.asarray(puck_xy, dtype=float))
+            try:
+                check_puck_start(self.cfg.table, x, y)
+            except ConfigError as e:
+                raise ValueError(str(e)) from None
 
     def sample_puck(self, key, task: TaskParams):
         """Puck start (xy, vxy) drawn from the condition's distribution (the y draw from a key of
@@ -171,9 +213,16 @@ class AirHockeyEnv:
         return command, plan.replace(elapsed_s=s)
 
     def step(self, state: EnvState, action, task: TaskParams | None = None):
-        """One 50 Hz control step. Returns (obs, state, reward, done, info)."""
+        """One 50 Hz control step. Returns (obs, state, reward, done, info).
+
+        `action`: 0 (home) or 1 (forward). A concrete other value (2, -1, 0.7, NaN, an array) is a
+        ValueError (`check_action`). Under jit/vmap the value cannot be seen: an action outside
+        {0, 1} is then not taken (the running primitive goes on, as for an unchanged action) and
+        `info.valid_action` is False, so a driver can count or mask such steps."""
         del task  # the dynamics do not depend on the condition
-        action = jnp.asarray(action, jnp.int32)
+        check_action(action)
+        valid_action = action_is_valid(action)
+        action = jnp.where(valid_action, jnp.asarray(action).astype(jnp.int32), state.action)
         if self.cfg.primitives.commit:  # a running primitive keeps the arm until its end
             action = jnp.where(state.plan.elapsed_s < state.plan.duration_s, state.action, action)
         new_plan = primitives.replan(state.plan, self._targets[action], self._durations[action], self.cfg.arm)
@@ -186,7 +235,8 @@ class AirHockeyEnv:
         reward, success, dist = self.reward(obs)
         finite = jnp.all(jnp.isfinite(physics.qpos)) & jnp.all(jnp.isfinite(physics.qvel))
         done = success | (state.step >= self.cfg.max_steps) | self.unreachable(obs) | ~finite
-        return obs, state, reward, done, StepInfo(success=success, distance_m=dist, finite=finite)
+        return obs, state, reward, done, StepInfo(success=success, distance_m=dist, finite=finite,
+                                                  valid_action=valid_action)
 
     def reward(self, obs):
         """Paper Eq. 2: (reward, success, mallet-puck distance d)."""
