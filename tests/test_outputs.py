@@ -165,3 +165,18 @@ def test_fig2c_reads_a_runs_table_back_and_refuses_mismatched_reports(finished, 
         viz.fig2c([str(out), f"{out}+{out}"], str(tmp_path / "g.png"))
     with pytest.raises(ConfigError, match="holds no episodes"):
         viz.fig2c([str(tmp_path)], str(tmp_path / "h.png"))
+
+
+def test_analysis_commands_refuse_an_output_they_cannot_write_before_any_work(finished, tmp_path):
+    from airhockey_jax.analysis.report import report
+
+    _, out, _ = finished
+    afile = tmp_path / "a_file"
+    afile.write_text("x")
+    with pytest.raises(ConfigError, match="must be a directory"):
+        report(str(out), ["lateral"], str(afile), "tiny")
+    with pytest.raises(ConfigError, match="is a file, not a directory"):
+        export.export_agent(str(out), str(afile / "a.npz"), "lateral", 0)
+    with pytest.raises(ConfigError, match="no such run directory"):
+        export.export_agent(str(tmp_path / "nowhere"))
+    assert afile.read_text() == "x"

@@ -33,6 +33,7 @@ import numpy as np
 
 from airhockey_jax.analysis.saved import lane_of, load_run, read_run
 from airhockey_jax.config import ConfigError
+from airhockey_jax.running import rundir
 
 FORMAT = "airhockey_jax.agent/2"  # /2: the input synapses as multiplicities and per-neuron weights
 EVALUATION_FIELDS = ("success", "ret", "length")
@@ -80,6 +81,8 @@ def export_agent(run_dir: str, out: str | None = None, condition: str | None = N
     returns the path. The file is written atomically."""
     from airhockey_jax.running.experiment import to_dict
 
+    if out is not None:
+        rundir.check_output(out, directory=False)
     run = read_run(run_dir)
     lane, name, seed = lane_of(run, condition, seed)  # before anything loads or compiles
     run, runner, _, state, _ = load_run(run_dir, compilation_cache, run)

@@ -96,6 +96,7 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
 
     if profile_episodes < 1:
         raise ConfigError(f"profile_episodes must be >= 1, got {profile_episodes}")
+    rundir.check_output(out_dir, directory=True)
     run = read_run(run_dir)
     check_finished(run_dir, run)  # before the summary: an unfinished run has none yet
     if wall_s is None:

@@ -193,12 +193,28 @@ def read_fingerprint(out_dir: str) -> dict:
     return old
 
 
+def check_output(path: str, directory: bool) -> None:
+    """ConfigError now, before any work, where `path` cannot be written: a directory wanted where a
+    file is (or a file where a directory is), or a file on the way to it."""
+    p = os.path.abspath(path)
+    if os.path.exists(p) and os.path.isdir(p) != directory:
+        want = "a directory" if directory else "a file"
+        raise ConfigError(f"{path} must be {want}, but it exists and is not one")
+    parent = p if directory else os.path.dirname(p)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise ConfigError(f"{path} cannot be written: {parent} is a file, not a directory")
+
+
 def run_config(out_dir: str, warn=None) -> dict:
     """The configuration of the run in out_dir, as `experiment.to_dict` writes it: the
     fingerprint's keys (those that determine results), the other keys (name, chunking,
     evaluation count, devices, cache, logger) from `config.yaml`. A result key edited in
     `config.yaml` is ignored, and `warn` (if given) is told which."""
     config = os.path.join(out_dir, "config.yaml")
+    if not os.path.isdir(out_dir):
+        raise ConfigError(f"{out_dir}: no such run directory")
     if not os.path.exists(config):
         raise ConfigError(f"{out_dir} has no config.yaml: not a sweep output directory")
     import yaml
