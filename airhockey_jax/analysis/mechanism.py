@@ -1,4 +1,4 @@
-"""Why Eq. 1 learns a condition's bias and not its timing: the readout's geometry, measured.
+"""Why the paper's rule learns a condition's bias and not its timing: the readout's geometry, measured.
 
     python -m airhockey_jax.analysis.mechanism RUN_DIR --direction-variant damped --out DIR
     python -m airhockey_jax.analysis.mechanism RUN_DIR --conditions speed_0.7-0.9 --variant eq1 --trained --out DIR
@@ -156,8 +156,8 @@ def analyse(run_dir: str, names=None, variant=None, direction_variant=None, trai
         names = [n.split("@")[0] for n in plain if (n.split("@")[1] if "@" in n else None) == variant]
     idx = _lane_names(run, names, variant)
     d_idx = _lane_names(run, names, direction_variant) if direction_variant else None
-    if out_dir is not None and os.path.exists(out_dir) and not os.path.isdir(out_dir):
-        raise ConfigError(f"--out {out_dir} is a file, not a directory")
+    if out_dir is not None:
+        rundir.check_output(out_dir, directory=True)
     run, runner, fresh, state, _ = load_run(run_dir, compilation_cache, run)
     S, k = run.n_seeds, run.agent.readout.trials_per_update
     key = jax.random.fold_in(jax.random.key(run.seed), RECORD_KEY)
@@ -248,6 +248,9 @@ def figure(name: str, per_seed, path: str) -> None:
     tmp = f"{path}.tmp{os.getpid()}.png"
     fig.savefig(tmp, dpi=90)
     plt.close(fig)
+    from PIL import Image  # matplotlib's own dependency
+
+    Image.open(tmp).convert("RGB").quantize(colors=64).save(tmp, optimize=True)  # a 64-colour palette: a third of the bytes
     os.replace(tmp, path)
 
 

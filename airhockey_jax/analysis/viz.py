@@ -1,12 +1,16 @@
-"""Figures of the model: the table's top view, the reservoir's activity, videos of an agent.
+"""Figures of the model: the table's top view, the reservoir's activity, videos of an agent, Fig. 2c of reports.
 
     python -m airhockey_jax.analysis.viz table --out experiments/table/topview.png
     python -m airhockey_jax.analysis.viz reservoir --out experiments/reservoir/activity.png
     python -m airhockey_jax.analysis.viz video outputs/<run> --condition NAME --seed 0 --episodes 4 [--untrained]
+    python -m airhockey_jax.analysis.viz fig2c "LABEL=REPORT_DIR+REPORT_DIR" [...] --out FIG.png
 
 `video` replays a finished run's own evaluation episodes of one agent (its checkpoint, its
 evaluation keys) and draws them from the recorded trajectory with matplotlib: a GIF, and an MP4
 where imageio-ffmpeg is installed (`pip install -e '.[video]'`).
+
+`fig2c` draws the learning curves of committed reports (`analysis.report`), a row of panels per
+rule, with the paper's targets and the untrained agent's evaluation (`results.plot_learning_curves`).
 
 A scripted policy switches to the forward primitive when the puck is due at the centre line
 within `--lead` seconds (the timing the agent must learn); one episode per start condition.
