@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import Any, Dict, Optional, Tuple
 
 # Robot frame = world frame shifted by +1.51 m in x (docs/facts.md §1).
@@ -620,6 +621,10 @@ class RunConfig:
         if not self.conditions:
             raise ConfigError("at least one condition is required")
         names = [c.name for c in self.conditions]
+        for n in names:  # a name labels files (agents, figures) and the <condition>@<variant> lanes
+            if not re.fullmatch(r"[A-Za-z0-9_.+-]+(@[A-Za-z0-9_.+-]+)?", n) or n.split("@")[0] in (".", ".."):
+                raise ConfigError(f"condition name {n!r} must be letters, digits and '.', '_', '+', '-' (it names "
+                                  "files and the <condition>@<variant> lanes), non-empty and not '.' or '..'")
         if len(set(names)) != len(names):
             raise ConfigError(f"condition names must be unique, got {names}")
         if self.readout_variants:

@@ -107,6 +107,9 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
 def _complete(out_dir: str, log, how: str = "") -> dict:
     """Report a complete run in out_dir and return its summary, without compiling."""
     log(f"{out_dir} already holds this run, complete{how}; nothing to do (its results: summary.json)")
+    if not rundir.checkpoint_steps(out_dir):
+        log(f"note: its checkpoints are gone ({rundir.CHECKPOINTS}/), so report, viz and export cannot read it; rerun "
+            "into a new directory (hydra.run.dir=...) to have them")
     with open(os.path.join(out_dir, "summary.json")) as f:
         return json.load(f)
 
@@ -169,7 +172,10 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
     after = runner.grid(runner.evaluate(state))
     wall_s = wall_before + time.time() - t0
     summary = results.write_all(layout(run), out_dir, metrics, before, after, wall_s=wall_s, write=lead,
-                                extra={"startup_s": round(startup_s, 2)})
+                                extra={"startup_s": round(startup_s, 2),
+                                       # wall_s counts every process of the run (resumes, extensions):
+                                       # the earlier ones' share, so that it is never read as this one's
+                                       "wall_s_earlier_processes": round(float(wall_before), 2)})
     for name, c in summary["conditions"].items():
         ev = summary["evaluation"][name]
         log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"

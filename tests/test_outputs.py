@@ -57,6 +57,10 @@ def test_export_and_load_refuse_bad_input(finished, tmp_path):
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(ConfigError, match="not an agent file"):
         export.load(str(tmp_path / "junk.npz"))
+    (tmp_path / "text.npz").write_text("a text file\n")
+    with pytest.raises(ConfigError, match=r"not an agent file \(an \.npz of arrays") as e:
+        export.load(str(tmp_path / "text.npz"))
+    assert "pickle" not in str(e.value)
     assert not list(tmp_path.glob("a.npz*"))  # nothing half-written
 
 

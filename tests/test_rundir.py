@@ -66,6 +66,7 @@ def test_resume_with_another_chunk_size_is_exact_or_refused(tmp_path):
     resumed = execute(run4, str(out), log=logs.append)
     assert "resumed from the checkpoint after 4 episodes" in logs
     assert resumed["wall_s"] > time.time() - t0  # the wall time counts the interrupted process too
+    assert 0 < resumed["wall_s_earlier_processes"] < resumed["wall_s"]  # and says how much of it was earlier
     assert resumed["conditions"] == ref["conditions"] and resumed["evaluation"] == ref["evaluation"]
     assert (out / "episodes.csv").read_text() == (tmp_path / "ref" / "episodes.csv").read_text()
     assert json.loads((out / rundir.COMPLETE).read_text())["wall_s"] == resumed["wall_s"]
@@ -259,11 +260,28 @@ byte, the summary but for its clock)."""
         assert any("episodes.csv, summary.json" in x and "rebuilding" in x for x in logs), logs
         assert not any(x.startswith("[") for x in logs)  # no chunk trained again
         assert (tmp_path / "episodes.csv").read_bytes() == table
-        untimed = lambda s: {k: v for k, v in json.loads(s).items() if k not in ("wall_s", "startup_s")}
+        untimed = lambda s: {k: v for k, v in json.loads(s).items() if k not in ("wall_s", "startup_s", "wall_s_earlier_processes")}
         assert untimed((tmp_path / "summary.json").read_bytes()) == untimed(summary)
     logs = []
     execute(run, str(tmp_path), log=logs.append)  # intact: complete, nothing to do
     assert any("nothing to do" in x for x in logs)
+
+
+def test_a_rerun_with_another_condition_list_says_so_in_one_line_and_lost_checkpoints_are_named(tmp_path):
+    from airhockey_jax.analysis.saved import load_run
+
+    run = tiny_run()
+    execute(run, str(tmp_path), log=lambda s: None)
+    with pytest.raises(ConfigError, match=r"another condition list: \['stationary', 'lateral'\] -> \['stationary'\]"):
+        execute(tiny_run(conditions=run.conditions[:1]), str(tmp_path), log=lambda s: None)
+    import shutil
+
+    shutil.rmtree(tmp_path / rundir.CHECKPOINTS)
+    logs = []
+    execute(run, str(tmp_path), log=logs.append)  # still complete: its results are there
+    assert any("nothing to do" in x for x in logs) and any("checkpoints are gone" in x for x in logs)
+    with pytest.raises(ConfigError, match="complete but its checkpoints are gone"):
+        load_run(str(tmp_path))
 
 
 def test_a_full_disk_while_saving_stops_in_one_line_and_leaves_no_temporary(tmp_path, monkeypatch, capsys):

@@ -112,8 +112,8 @@ def load(path: str) -> ExportedAgent:
     try:
         with np.load(path, allow_pickle=False) as f:
             arrays = {k: f[k] for k in f.files}
-    except (OSError, ValueError) as e:
-        raise ConfigError(f"{path}: not an agent file ({e})") from None
+    except (OSError, ValueError):
+        raise ConfigError(f"{path}: not an agent file (an .npz of arrays that `export` writes)") from None
     if str(arrays.get("format", "")) != FORMAT:
         raise ConfigError(f"{path}: not an agent file of format {FORMAT} (an earlier format's agent: export it "
                           "again from its run directory)")

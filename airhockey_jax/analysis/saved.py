@@ -24,6 +24,10 @@ def read_run(run_dir: str):
 def check_finished(run_dir: str, run) -> list:
     """The run's checkpoint steps (newest first); ConfigError unless its last chunk is checkpointed."""
     steps = rundir.checkpoint_steps(run_dir)
+    if not steps and os.path.exists(os.path.join(run_dir, rundir.COMPLETE)):
+        raise ConfigError(f"{run_dir}: the run is complete but its checkpoints are gone ({rundir.CHECKPOINTS}/ deleted "
+                          "or moved); its result files remain, but report, viz and export read the last checkpoint: "
+                          "rerun its sweep command into a new directory (hydra.run.dir=...) to have one")
     if not steps or steps[0] != run.n_episodes:
         done = f"{steps[0]} of {run.n_episodes} episodes" if steps else f"none of {run.n_episodes} episodes"
         raise ConfigError(f"{run_dir}: the run has not finished ({done} checkpointed); rerun its sweep command "

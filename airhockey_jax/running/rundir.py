@@ -250,6 +250,11 @@ def inspect(out_dir: str, fingerprint: dict, n_episodes: int, chunk_episodes: in
     steps = checkpoint_steps(out_dir)
     if diff and not steps and not present:  # a start that failed before any result: nothing to keep
         return Prior()
+    old_names = [c.get("name") for c in old.get("conditions", ())]
+    new_names = [c.get("name") for c in fingerprint.get("conditions", ())]
+    if diff and old_names != new_names:  # one line, not every field of every condition that moved
+        raise ConfigError(f"{out_dir} holds a run of another condition list: {old_names} -> {new_names}; choose "
+                          "another output directory (hydra.run.dir=...)")
     if diff:
         raise ConfigError(f"{out_dir} holds a run of a different configuration, which differs in "
                           f"{'; '.join(diff)}; choose another output directory (hydra.run.dir=...)")
