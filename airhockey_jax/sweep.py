@@ -14,7 +14,6 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import errno
-import io
 import json
 import os
 import signal
@@ -24,9 +23,6 @@ import time
 import jax
 import numpy as np
 import yaml
-
-with contextlib.redirect_stdout(io.StringIO()):  # MJX prints a line for each optional backend not installed (warp-lang)
-    import mujoco.mjx  # noqa: F401
 
 from airhockey_jax.analysis import results
 from airhockey_jax.config import ConfigError, RunConfig

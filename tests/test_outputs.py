@@ -184,3 +184,16 @@ def test_analysis_commands_refuse_an_output_they_cannot_write_before_any_work(fi
     with pytest.raises(ConfigError, match="no such run directory"):
         export.export_agent(str(tmp_path / "nowhere"))
     assert afile.read_text() == "x"
+
+
+def test_analysis_commands_do_not_print_mjx_s_missing_backend_lines():
+    """MJX prints "Failed to import warp" at import when warp-lang is absent: the package imports
+    it silently (physics.import_mjx), so an analysis command's output is its own."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['warp'] = None\n"  # as on a machine without warp-lang
+            "import airhockey_jax.analysis.report, airhockey_jax.analysis.viz, airhockey_jax.physics.mjx_backends\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "Failed to import warp" not in out.stdout + out.stderr

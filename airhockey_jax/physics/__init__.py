@@ -11,7 +11,9 @@ validation, `check_backend`) imports no physics code; adding a backend is one en
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import io
 
 from airhockey_jax.config import ConfigError, EnvConfig
 
@@ -23,6 +25,14 @@ BACKENDS = {
 }
 
 
+def import_mjx():
+    """`mujoco.mjx`, imported without the line MJX prints for each optional backend that is not
+    installed ("Failed to import warp"): every module of the package imports MJX through this."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        from mujoco import mjx
+    return mjx
+
+
 def check_backend(cfg: EnvConfig) -> None:
     """ConfigError unless `cfg.mjx_impl` names a registered backend that this machine can run
     (Warp needs NVIDIA Warp installed)."""
@@ -30,6 +40,7 @@ def check_backend(cfg: EnvConfig) -> None:
         names = [repr(n) for n in BACKENDS]
         raise ConfigError(f"mjx_impl must be {', '.join(names[:-1])} or {names[-1]}, got {cfg.mjx_impl!r}")
     if cfg.mjx_impl == "warp":
+        import_mjx()
         from mujoco.mjx.warp import WARP_INSTALLED
 
         if not WARP_INSTALLED:

@@ -6,11 +6,13 @@ from __future__ import annotations
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
 
 from airhockey_jax.config import EnvConfig
+from airhockey_jax.physics import import_mjx
 from airhockey_jax.physics.backend import PhysicsState, SubstepLoop
 from airhockey_jax.physics.table import put_mjx_model
+
+mjx = import_mjx()
 
 
 class MjxBackend(SubstepLoop):

@@ -32,9 +32,11 @@ from __future__ import annotations
 import functools
 
 import mujoco
-from mujoco import mjx
 
 from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, EnvConfig
+from airhockey_jax.physics import import_mjx
+
+mjx = import_mjx()
 
 ARM_JOINTS = ("joint_1", "joint_2", "joint_3")
 PUCK_JOINTS = ("puck_x", "puck_y", "puck_yaw")
