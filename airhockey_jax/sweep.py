@@ -15,6 +15,7 @@ import concurrent.futures
 import contextlib
 import errno
 import json
+import logging
 import os
 import signal
 import sys
@@ -86,7 +87,8 @@ def execute(run: RunConfig, out_dir: str, log=print, runner: Runner | None = Non
 
             live = make_logger(run, out_dir) if lead else NullLogger(run, out_dir)  # before anything compiles
             try:
-                return _execute(run, out_dir, say, runner or Runner(run), prior, lead, live)
+                with _library_logs_to(logfile):
+                    return _execute(run, out_dir, say, runner or Runner(run), prior, lead, live)
             except (ConfigError, PhysicsError, LearningError, OSError) as e:  # the run's log keeps why it stopped
                 _note(logfile, f"error: {e}")
                 raise
@@ -108,6 +110,27 @@ def _complete(out_dir: str, log, how: str = "") -> dict:
             "into a new directory (hydra.run.dir=...) to have them")
     with open(os.path.join(out_dir, "summary.json")) as f:
         return json.load(f)
+
+
+LIBRARY_LOGGERS = ("absl", "orbax")  # orbax logs its failures (a full disk: a traceback per file) through absl
+
+
+@contextlib.contextmanager
+def _library_logs_to(logfile):
+    """While a run runs, the libraries' log records (orbax's tracebacks among them) go to its
+    sweep.log, not to the terminal, where the run's own one-line error stands."""
+    handler = logging.StreamHandler(logfile)
+    handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s"))
+    saved = []
+    for name in LIBRARY_LOGGERS:
+        logger = logging.getLogger(name)
+        saved.append((logger, logger.propagate, list(logger.handlers)))
+        logger.handlers, logger.propagate = [handler], False
+    try:
+        yield
+    finally:
+        for logger, propagate, handlers in saved:
+            logger.handlers, logger.propagate = handlers, propagate
 
 
 def _note(logfile, line: str) -> None:

@@ -292,13 +292,23 @@ def test_a_full_disk_while_saving_stops_in_one_line_and_leaves_no_temporary(tmp_
     import orbax.checkpoint as ocp
 
     def full(self, *a, **kw):
-        raise ValueError("RESOURCE_EXHAUSTED: Error writing file: No space left on device")
+        from absl import logging as absl_logging
+
+        try:
+            raise ValueError("RESOURCE_EXHAUSTED: Error writing file: No space left on device")
+        except ValueError:  # as orbax does: a traceback logged through absl, then the error raised
+            absl_logging.error("[process=0] Failed to write a file", exc_info=True)
+            raise
 
     monkeypatch.setattr(ocp.CheckpointManager, "save", full)
     with pytest.raises(OSError) as e:
         execute(tiny_run(), str(tmp_path), log=lambda s: None)
     assert e.value.errno == errno.ENOSPC and "after 2 episodes" in str(e.value)
-    assert "error: [Errno 28] No space left on device" in (tmp_path / "sweep.log").read_text()
+    log_text = (tmp_path / "sweep.log").read_text()
+    assert "error: [Errno 28] No space left on device" in log_text
+    # the library's traceback is in the run's log, not on the terminal
+    assert "Failed to write a file" in log_text and "Traceback" in log_text
+    assert "Failed to write a file" not in capsys.readouterr().err
     assert not [p for p in tmp_path.rglob("*.tmp*")] and not (tmp_path / "summary.json").exists()
     monkeypatch.setattr(sweep, "execute", lambda run, out_dir, log: (_ for _ in ()).throw(e.value))
     with pytest.raises(SystemExit) as exit_:
