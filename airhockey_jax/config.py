@@ -434,6 +434,45 @@ class MlpBaselineConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class PpoBaselineConfig:
+    """The PPO baseline (`baselines/ppo.py`, rejax's PPO on the gymnax environment): an actor and a
+    critic MLP on the six raw observations (normalised by running mean and variance), clipped
+    surrogate, GAE; `num_envs` episodes of a seed run side by side, each update reads
+    num_envs x num_steps control steps. The defaults are rejax's for discrete control, except the
+    smaller rollout (16 x 64 steps: about 20 updates per 1000 episodes of this task)."""
+
+    num_envs: int = 16  # environments a seed steps side by side
+    num_steps: int = 64  # control steps each environment adds to an update's batch
+    num_epochs: int = 8  # passes over a batch
+    num_minibatches: int = 8  # minibatches a pass is split into
+    learning_rate: float = 3e-4  # Adam's step (actor and critic)
+    max_grad_norm: float = 0.5  # gradients clipped to this global norm
+    gamma: float = 0.99  # discount per control step
+    gae_lambda: float = 0.95  # GAE's lambda
+    clip_eps: float = 0.2  # the surrogate's and the value's clip
+    ent_coef: float = 0.01  # entropy bonus
+    vf_coef: float = 0.5  # value loss weight
+    hidden: Tuple[int, ...] = (64, 64)  # layers of the actor and of the critic
+    activation: str = "tanh"  # a flax.linen activation's name
+    normalize_observations: bool = True  # running mean / variance normalisation of the six observations
+
+    def validate(self) -> None:
+        for name in ("num_envs", "num_steps", "num_epochs", "num_minibatches"):
+            check(getattr(self, name) >= 1, f"ppo.{name} must be >= 1, got {getattr(self, name)}")
+        check((self.num_envs * self.num_steps) % self.num_minibatches == 0,
+              f"ppo.num_minibatches ({self.num_minibatches}) must divide num_envs x num_steps "
+              f"({self.num_envs * self.num_steps})")
+        check(self.learning_rate > 0, f"ppo.learning_rate must be positive, got {self.learning_rate}")
+        check(self.max_grad_norm > 0, f"ppo.max_grad_norm must be positive, got {self.max_grad_norm}")
+        check(0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1, "ppo.gamma must be in (0, 1] and gae_lambda in [0, 1]")
+        check(self.clip_eps > 0 and self.ent_coef >= 0 and self.vf_coef > 0,
+              "ppo.clip_eps and vf_coef must be positive, ent_coef >= 0")
+        check(all(h >= 1 for h in self.hidden) and self.hidden, f"ppo.hidden sizes must be >= 1, got {list(self.hidden)}")
+        check(self.activation in ("tanh", "relu", "swish", "gelu", "elu"),
+              f"ppo.activation must be one of tanh, relu, swish, gelu, elu, got {self.activation!r}")
+
+
+@dataclasses.dataclass(frozen=True)
 class SensorConfig:
     """Static: the longest delay any lane uses (the history kept) and whether any lane is noisy."""
 
@@ -590,6 +629,9 @@ class RunConfig:
     # the MLP baseline's learner (`python -m airhockey_jax.baselines.mlp`, keys mlp.*); the sweep
     # does not read it
     mlp: MlpBaselineConfig = MlpBaselineConfig()
+    # the PPO baseline's learner (`python -m airhockey_jax.baselines.ppo`, keys ppo.*); the sweep
+    # does not read it
+    ppo: PpoBaselineConfig = PpoBaselineConfig()
 
     def train_config(self) -> TrainConfig:
         """The trainer's static config: the conditions' longest delay and whether any is noisy
@@ -603,6 +645,7 @@ class RunConfig:
     def validate(self) -> None:
         self.train_config().validate()
         self.mlp.validate()
+        self.ppo.validate()
         if self.n_devices < 0:
             raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
         if self.cpu_devices < 1:

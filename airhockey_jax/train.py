@@ -40,7 +40,7 @@ from airhockey_jax.agent import reservoir as res
 from airhockey_jax.agent import sensor as sensor_lib
 from airhockey_jax.agent.agent import Agent, AgentState
 from airhockey_jax.config import RunConfig, TrainConfig, readout_of
-from airhockey_jax.task.env import AirHockeyEnv, Episode, TaskParams, Transition, loop_step, make_task, start
+from airhockey_jax.task.env import AirHockeyEnv, Episode, TaskParams, Transition, loop_step, start, task_params
 from airhockey_jax.tree import tree_where
 
 
@@ -60,9 +60,7 @@ def conditions_pytree(run: RunConfig) -> Condition:
     """The run's conditions stacked along a leading axis (for vmap): each one's task, encoder
     ranges, rule settings and observation model."""
     slots = max(len(c.speeds_mps) for c in run.conditions)
-    conds = [Condition(task=make_task(run.env, x_m=c.x_m, y_m=c.y_m, x_window_m=c.x_window_m, speed_min_mps=c.speed_min_mps,
-                                      speed_max_mps=c.speed_max_mps, heading_rad=math.radians(c.heading_deg),
-                                      y_window_m=c.y_window_m, speeds_mps=c.speeds_mps, speed_slots=slots),
+    conds = [Condition(task=task_params(run.env, c, slots),
                        encoder=enc.make_params(run.agent.encoder, run.env.table, c.speed_max_mps, c.speed_min_mps,
                                                math.radians(c.heading_deg)),
                        rule=ro.rule_params(readout_of(run.agent.readout, c)),

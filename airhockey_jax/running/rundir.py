@@ -42,7 +42,7 @@ RESULT_FILES = ("episodes.csv", "summary.json", "config.yaml", "paper_comparison
 COMPLETE_FILES = ("episodes.csv", "summary.json", "config.yaml")
 # keys of the run config that do not change results (chunking, evaluation count, devices, cache)
 NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir", "logger",
-               "mlp")
+               "mlp", "ppo")
 # result options whose default is not the behaviour of the runs written before the option
 # existed: a fingerprint without the key means this value
 VALUE_BEFORE_OPTION = {"agent.reservoir.input_product": "weights"}

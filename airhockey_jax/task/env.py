@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConfigError, EnvConfig
+from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConditionConfig, ConfigError, EnvConfig
 from airhockey_jax.physics import arm as arm_lib
 from airhockey_jax.physics import make_backend
 from airhockey_jax.physics.backend import PhysicsState
@@ -84,6 +84,14 @@ def make_task(
                       speed_set_mps=f(speed_set), n_speeds=jnp.asarray(len(speeds_mps), jnp.int32))
 
 
+def task_params(cfg: EnvConfig, condition: ConditionConfig, speed_slots: int = 1) -> TaskParams:
+    """The `TaskParams` of a declared condition (`config.ConditionConfig`, heading in degrees)."""
+    c = condition
+    return make_task(cfg, x_m=c.x_m, y_m=c.y_m, x_window_m=c.x_window_m, speed_min_mps=c.speed_min_mps,
+                     speed_max_mps=c.speed_max_mps, heading_rad=math.radians(c.heading_deg), y_window_m=c.y_window_m,
+                     speeds_mps=c.speeds_mps, speed_slots=speed_slots)
+
+
 @chex.dataclass
 class StepInfo:
     """What a control step reports besides its reward (Eq. 2's terms)."""
@@ -92,6 +100,7 @@ class StepInfo:
     distance_m: jnp.ndarray  # () mallet-puck distance d of Eq. 2
     finite: jnp.ndarray  # bool: the physics state is finite
     valid_action: jnp.ndarray  # bool: the action was 0 or 1 (else the running primitive went on)
+    terminated: jnp.ndarray  # bool: the episode ended for a reason other than the time limit
 
 
 def _concrete(x) -> bool:
@@ -234,9 +243,20 @@ class AirHockeyEnv:
         obs = self.observation(state)
         reward, success, dist = self.reward(obs)
         finite = jnp.all(jnp.isfinite(physics.qpos)) & jnp.all(jnp.isfinite(physics.qvel))
-        done = success | (state.step >= self.cfg.max_steps) | self.unreachable(obs) | ~finite
+        terminated = self._terminated(obs, success, finite)
+        done = terminated | (state.step >= self.cfg.max_steps)
         return obs, state, reward, done, StepInfo(success=success, distance_m=dist, finite=finite,
-                                                  valid_action=valid_action)
+                                                  valid_action=valid_action, terminated=terminated)
+
+    def terminated(self, state: EnvState) -> jnp.ndarray:
+        """Whether `state` ends the episode other than by the time limit: Eq. 2's success, the
+        puck unreachable (`unreachable`) or the physics state not finite."""
+        obs = self.observation(state)
+        finite = jnp.all(jnp.isfinite(state.physics.qpos)) & jnp.all(jnp.isfinite(state.physics.qvel))
+        return self._terminated(obs, self.reward(obs)[1], finite)
+
+    def _terminated(self, obs, success, finite):
+        return success | self.unreachable(obs) | ~finite
 
     def reward(self, obs):
         """Paper Eq. 2: (reward, success, mallet-puck distance d)."""
