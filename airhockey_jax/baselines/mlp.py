@@ -20,10 +20,7 @@ chunks or checkpoints, and writes `summary.json`, `episodes.csv` and `fig2c_lear
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-import os
-import sys
 import time
 from typing import Callable, NamedTuple
 
@@ -33,17 +30,10 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from airhockey_jax.analysis import results
-from airhockey_jax.config import ConfigError, EnvConfig, MlpBaselineConfig, ReadoutConfig, RunConfig
-from airhockey_jax.running import rundir
-from airhockey_jax.running.runner import (
-    PhysicsError,
-    compiler_options,
-    layout,
-    quiet_libraries,
-    seed_keys,
-    use_compilation_cache,
-)
+from airhockey_jax.baselines import command
+from airhockey_jax.baselines.command import write_results
+from airhockey_jax.config import EnvConfig, MlpBaselineConfig, ReadoutConfig, RunConfig
+from airhockey_jax.running.runner import PhysicsError, compiler_options, seed_keys
 from airhockey_jax.task.env import AirHockeyEnv, Episode, Transition, rollout, start
 from airhockey_jax.train import Condition, Tally, conditions_pytree
 from airhockey_jax.tree import tree_where
@@ -184,42 +174,15 @@ def run(run_cfg: RunConfig, out_dir: str, log=print) -> dict:
         c, s, e = bad[0]
         raise PhysicsError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
                            "nothing was written")
-    names = list(layout(run_cfg).conditions)
     summary = {"name": run_cfg.name, "baseline": "mlp_policy_gradient", "n_seeds": S, "n_episodes": run_cfg.n_episodes,
                "physics": run_cfg.env.mjx_impl, "mlp": dataclasses.asdict(cfg), "decision_flops": decision_flops(cfg),
-               "conditions": results.summarize(names, grid["success"]), "wall_s": time.perf_counter() - t0}
-    os.makedirs(out_dir, exist_ok=True)
-    rundir.atomic_write(os.path.join(out_dir, "episodes.csv"), results.episodes_csv(names, grid))
-    results.plot_learning_curves(names, list(layout(run_cfg).panels), grid["success"], os.path.join(out_dir, "fig2c_learning_curves.png"))
-    rundir.atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
-    for name, c in summary["conditions"].items():
-        log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"
-            f"{c['final_success_iqr'][1]:.2f}), episodes to 90 % {c['episodes_to_90pct']}")
-    return summary
+               "wall_s": time.perf_counter() - t0}
+    return write_results(run_cfg, out_dir, grid, summary, log)
 
 
 def main(argv=None) -> None:
-    from airhockey_jax.running.experiment import build_run_config, compose
-
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        tree, out_dir = compose(argv)
-        run_cfg = build_run_config(tree)
-        cfg = run_cfg.mlp
-        if not any(a.startswith("hydra.run.dir=") for a in argv):
-            out_dir += "_mlp"  # beside, never into, the sweep's own directory of the same name
-    except ConfigError as e:
-        print(f"configuration error: {e}", file=sys.stderr)
-        sys.exit(2)
-    quiet_libraries()
-    use_compilation_cache(run_cfg)  # the sweep's persistent compilation cache (compilation_cache_dir)
-    print(f"mlp baseline: {len(run_cfg.conditions)} condition(s) x {run_cfg.n_seeds} seed(s) x {run_cfg.n_episodes} "
-          f"episodes, hidden {list(cfg.hidden)}, {run_cfg.env.mjx_impl} physics; writing to {out_dir}", flush=True)
-    try:
-        run(run_cfg, out_dir)
-    except (ConfigError, PhysicsError) as e:  # a blow-up names its lane and episode, and writes no result
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+    command.main(argv, "mlp", lambda r: f"mlp baseline: {len(r.conditions)} condition(s) x {r.n_seeds} seed(s) x "
+                 f"{r.n_episodes} episodes, hidden {list(r.mlp.hidden)}, {r.env.mjx_impl} physics", run)
 
 
 if __name__ == "__main__":

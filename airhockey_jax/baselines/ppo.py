@@ -27,9 +27,6 @@ Needs `pip install -e ".[ppo]"`.
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
-import sys
 import time
 from typing import Any, NamedTuple
 
@@ -38,10 +35,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from airhockey_jax.analysis import results
-from airhockey_jax.config import ConfigError, PpoBaselineConfig, RunConfig
-from airhockey_jax.running import rundir
-from airhockey_jax.running.runner import PhysicsError, layout, quiet_libraries, seed_keys, use_compilation_cache
+from airhockey_jax.baselines import command
+from airhockey_jax.baselines.command import write_results
+from airhockey_jax.config import PpoBaselineConfig, RunConfig
+from airhockey_jax.running.runner import PhysicsError, compiler_options, seed_keys
 from airhockey_jax.task.gymnax_env import AirHockeyGymnax, env_params
 
 LOG_FIELDS = ("success", "ret", "length", "end_step", "finite")  # one row per completed episode
@@ -137,7 +134,8 @@ def make_ppo(run_cfg: RunConfig):
         return ts.env_state
 
     stacked = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *params)
-    train = jax.jit(jax.vmap(jax.vmap(lane, (0, None)), (0, 0)))  # (conditions, seeds)
+    options = dict(compiler_options(run_cfg, jax.default_backend())) or None  # the sweep's XLA options
+    train = jax.jit(jax.vmap(jax.vmap(lane, (0, None)), (0, 0)), compiler_options=options)  # (conditions, seeds)
     return PpoLanes(train=lambda keys: train(keys, stacked), algo=algo)
 
 
@@ -174,52 +172,23 @@ def run(run_cfg: RunConfig, out_dir: str, log=print) -> dict:
         c, s, e = bad[0]
         raise PhysicsError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
                            "nothing was written")
-    names = list(layout(run_cfg).conditions)
     grid = {"success": table["success"] > 0.5, "ret": table["ret"], "length": table["length"].astype(np.int32)}
-    steps = table["end_step"][..., -1] * cfg.num_envs  # control steps the lane ran until its last counted episode ended
+    end = table["end_step"][..., -1]  # each environment's control steps until the lane's last counted episode ended
     summary = {"name": run_cfg.name, "baseline": "ppo_rejax", "observes": "the six observed variables (robot frame)",
                "n_seeds": run_cfg.n_seeds, "n_episodes": run_cfg.n_episodes, "physics": run_cfg.env.mjx_impl,
                "ppo": dataclasses.asdict(cfg),
-               "budget": {"control_steps_mean": float(steps.mean()), "control_steps_max": float(steps.max()),
-                          "updates_mean": float((table["end_step"][..., -1] // cfg.num_steps).mean()),
+               "budget": {"control_steps_mean": float((end * cfg.num_envs).mean()),
+                          "control_steps_max": float((end * cfg.num_envs).max()),
+                          "updates_mean": float((end // cfg.num_steps).mean()),
                           "counted": "each lane's first n_episodes completed episodes, in the order they ended"},
-               "conditions": results.summarize(names, grid["success"]), "wall_s": time.perf_counter() - t0}
-    os.makedirs(out_dir, exist_ok=True)
-    rundir.atomic_write(os.path.join(out_dir, "episodes.csv"), results.episodes_csv(names, grid))
-    results.plot_learning_curves(names, list(layout(run_cfg).panels), grid["success"],
-                                 os.path.join(out_dir, "fig2c_learning_curves.png"))
-    rundir.atomic_write(os.path.join(out_dir, "summary.json"), json.dumps(summary, indent=1))
-    for name, c in summary["conditions"].items():
-        log(f"{name}: final success {c['final_success_mean']:.3f} (IQR {c['final_success_iqr'][0]:.2f}-"
-            f"{c['final_success_iqr'][1]:.2f}), episodes to 90 % {c['episodes_to_90pct']}")
-    return summary
+               "wall_s": time.perf_counter() - t0}
+    return write_results(run_cfg, out_dir, grid, summary, log)
 
 
 def main(argv=None) -> None:
-    from airhockey_jax.running.experiment import build_run_config, compose
-
-    argv = sys.argv[1:] if argv is None else argv
-    try:
-        tree, out_dir = compose(argv)
-        run_cfg = build_run_config(tree)
-        run_cfg.ppo.validate()
-        if not any(a.startswith("hydra.run.dir=") for a in argv):
-            out_dir += "_ppo"  # beside, never into, the sweep's own directory of the same name
-        rundir.check_output(out_dir, directory=True)
-    except ConfigError as e:
-        print(f"configuration error: {e}", file=sys.stderr)
-        sys.exit(2)
-    quiet_libraries()
-    use_compilation_cache(run_cfg)
-    cfg = run_cfg.ppo
-    print(f"ppo baseline (rejax): {len(run_cfg.conditions)} condition(s) x {run_cfg.n_seeds} seed(s) x "
-          f"{run_cfg.n_episodes} episodes, {cfg.num_envs} envs x {cfg.num_steps} steps an update, hidden "
-          f"{list(cfg.hidden)}; writing to {out_dir}", flush=True)
-    try:
-        run(run_cfg, out_dir)
-    except (ConfigError, PhysicsError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
+    command.main(argv, "ppo", lambda r: f"ppo baseline (rejax): {len(r.conditions)} condition(s) x {r.n_seeds} seed(s) x "
+                 f"{r.n_episodes} episodes, {r.ppo.num_envs} envs x {r.ppo.num_steps} steps an update, hidden "
+                 f"{list(r.ppo.hidden)}", run)
 
 
 if __name__ == "__main__":
