@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import typing
 from typing import Any, Dict, Optional, Tuple
 
 # Robot frame = world frame shifted by +1.51 m in x (docs/facts.md §1).
@@ -690,4 +691,67 @@ def readout_of(readout: ReadoutConfig, c: "ConditionConfig") -> ReadoutConfig:
     return dataclasses.replace(readout, **c.readout.set_fields())
 
 
+# ------------------------------------------------------------------ dict <-> dataclasses
+def _convert(tp, value, path: str):
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path} must be a mapping, got {value!r}")
+        return from_dict(tp, value, path)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{path} must be a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(f"{path} must have {len(args)} entries, got {len(value)}")
+        return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if origin is typing.Union:  # Optional[x]
+        if value is None:
+            return None
+        return _convert([a for a in typing.get_args(tp) if a is not type(None)][0], value, path)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{path} must be a finite number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not (isinstance(value, int) or (isinstance(value, float) and value.is_integer())):
+            raise ConfigError(f"{path} must be an integer, got {value!r}")
+        return int(value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path} must be true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path} must be a string, got {value!r}")
+        return value
+    return value
 
+
+def from_dict(cls, data: Dict[str, Any], path: str = ""):
+    """Build dataclass `cls` from a nested dict; unknown keys and wrong types raise ConfigError."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls)}
+    key = lambda k: f"{path}.{k}" if path else k  # agent.readout.learning_rate, conditions[0].x_m
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ConfigError(f"unknown config key(s) {[key(k) for k in unknown]}; valid keys here: {sorted(fields)}")
+    kwargs = {k: _convert(hints[k], v, key(k)) for k, v in data.items()}
+    return cls(**kwargs)
+
+
+def to_dict(obj) -> Dict[str, Any]:
+    """Plain nested dict (tuples as lists) of a dataclass, for YAML/JSON."""
+
+    def conv(x):
+        if dataclasses.is_dataclass(x):
+            return {f.name: conv(getattr(x, f.name)) for f in dataclasses.fields(x)}
+        if isinstance(x, tuple):
+            return [conv(v) for v in x]
+        return x
+
+    return conv(obj)

@@ -14,14 +14,11 @@ PACKAGE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 # room -> floor: an import may go to the same floor or below, never above
 FLOORS = {
-    "config": 0, "tree": 0, "one_kernel": 0,  # the schema, standard library only; pytree helpers; XLA kernel grouping
+    "config": 0, "catalogue": 0, "tree": 0, "one_kernel": 0,  # the schema, standard library only; the config tree on disk; pytree helpers; XLA kernel grouping
     "physics": 1,  # the table's model, its geometry, the arm and the backends
     "agent": 2, "task": 2,  # encoder / reservoir / readout; the environment and its primitives
     "train": 3,  # make_train: the episode loop and the learning rule's updates
     "running": 4,  # composition, lanes and programs, run directory, checkpoints, live curves
-    # the gymnax adapter lives with the task but reads a declared condition and env keys as the
-    # run config does (running.catalogue, running.experiment): a room of its own on that floor
-    "task.gymnax_env": 4,
     "analysis": 5,  # results, a saved run read back, report, figures, export
     "baselines": 6,  # the MLP and PPO learners
     "sweep": 7, "benchmarks": 7,  # the entry points
@@ -62,8 +59,6 @@ def _imports(path: str, module: str, known: set) -> set:
 
 def _room(module: str) -> str:
     parts = module.split(".")
-    if ".".join(parts[1:3]) in FLOORS:  # a module with a room of its own
-        return ".".join(parts[1:3])
     return parts[1] if len(parts) > 1 else "airhockey_jax"
 
 

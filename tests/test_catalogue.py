@@ -3,7 +3,7 @@
 import pytest
 
 from airhockey_jax.config import ConfigError, RunConfig
-from airhockey_jax.running import catalogue
+from airhockey_jax import catalogue
 from airhockey_jax.running.experiment import build_run_config, to_dict
 
 

@@ -9,7 +9,7 @@ import os
 
 import numpy as np
 
-from airhockey_jax.running.catalogue import paper_targets
+from airhockey_jax.catalogue import paper_targets
 from airhockey_jax.running.rundir import atomic_write
 from airhockey_jax.running.runner import Layout
 

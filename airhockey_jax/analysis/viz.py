@@ -58,7 +58,7 @@ def draw_table(ax, cfg: EnvConfig):
 
 def lateral_start(speed_mps: float):
     """(xy, vxy) of the declared lateral launch (conf/conditions.yaml) at `speed_mps`, robot frame."""
-    from airhockey_jax.running.catalogue import conditions
+    from airhockey_jax.catalogue import conditions
 
     c = conditions()["lateral_constant"]
     h = np.deg2rad(c["heading_deg"])
@@ -347,7 +347,7 @@ def fig2c(reports, path: str):
     paper's targets and each report's untrained agent as in `results.plot_learning_curves`."""
     from airhockey_jax.analysis.results import plot_learning_curves
     from airhockey_jax.config import ConfigError
-    from airhockey_jax.running.catalogue import conditions
+    from airhockey_jax.catalogue import conditions
 
     rows, names = [], None
     for item in reports:

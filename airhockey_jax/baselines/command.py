@@ -17,10 +17,14 @@ from airhockey_jax.running.runner import PhysicsError, layout, quiet_libraries, 
 
 def write_results(run_cfg: RunConfig, out_dir: str, grid: dict, summary: dict, log=print) -> dict:
     """The per-episode table of `grid` (field -> (conditions, seeds, episodes)), the learning
-    curves and `summary` with each condition's statistics added; one line per condition."""
+    curves, `summary` with each condition's statistics and the paper comparison added, and that
+    comparison as `paper_comparison.md`; one line per condition."""
     names = list(layout(run_cfg).conditions)
     summary = {**summary, "conditions": results.summarize(names, grid["success"])}
+    summary["paper_comparison"] = results.paper_comparison(summary["conditions"], grid["success"], names)
     os.makedirs(out_dir, exist_ok=True)
+    if summary["paper_comparison"]:
+        rundir.atomic_write(os.path.join(out_dir, "paper_comparison.md"), results.paper_table(summary["paper_comparison"]))
     rundir.atomic_write(os.path.join(out_dir, "episodes.csv"), results.episodes_csv(names, grid))
     results.plot_learning_curves(names, list(layout(run_cfg).panels), grid["success"],
                                  os.path.join(out_dir, "fig2c_learning_curves.png"))

@@ -34,7 +34,8 @@ import numpy as np
 from flax import struct
 from gymnax.environments import environment, spaces
 
-from airhockey_jax.config import ConditionConfig, ConfigError, EnvConfig
+from airhockey_jax.catalogue import expand
+from airhockey_jax.config import ConditionConfig, ConfigError, EnvConfig, from_dict, to_dict
 from airhockey_jax.physics import check_backend
 from airhockey_jax.physics.geometry import check_puck_start, table_bounds_robot
 from airhockey_jax.task import env as task_env
@@ -159,8 +160,6 @@ def env_config(**overrides) -> EnvConfig:
     """The validated `EnvConfig` of the run config's `env.*` keys given as keywords, a nested
     config as a mapping (`time_limit_s=1.0, primitives={"duration_s": 0.45}`), resolved for the
     default backend; ConfigError for an unknown key or a bad value."""
-    from airhockey_jax.running.experiment import from_dict, to_dict
-
     cfg = from_dict(EnvConfig, _merged(to_dict(EnvConfig()), overrides), "env")
     cfg.validate()
     cfg = cfg.resolve(jax.default_backend())
@@ -171,9 +170,6 @@ def env_config(**overrides) -> EnvConfig:
 def condition_config(condition) -> ConditionConfig:
     """A condition as the sweep reads it: a name of `conf/conditions.yaml`, `{like: NAME, ...}` or
     a mapping of `config.ConditionConfig`'s fields."""
-    from airhockey_jax.running.catalogue import expand
-    from airhockey_jax.running.experiment import from_dict
-
     if not isinstance(condition, (str, dict)):
         raise ConfigError(f"condition must be a declared name or a mapping, got {condition!r}")
     return from_dict(ConditionConfig, expand([condition])[0], "condition")

@@ -8,7 +8,7 @@ import json
 import pathlib
 import sys
 
-from airhockey_jax.running.catalogue import paper_targets
+from airhockey_jax.catalogue import paper_targets
 
 PAPER = {name: f"{100 * level:.0f} %" + (f" by {ep}" if ep else "") for name, (level, ep, _) in paper_targets().items()}
 

@@ -20,7 +20,7 @@ import sys
 import numpy as np
 
 from airhockey_jax.analysis.results import FINAL_EPISODES, episodes_to_reach, moving_average
-from airhockey_jax.running.catalogue import paper_targets
+from airhockey_jax.catalogue import paper_targets
 
 PAPER_8 = ("stationary", "lateral_constant", "speed_1.0-1.5", "speed_1.0-1.5_window_0.10", "speed_0.7-0.9",
            "speed_0.7-1.2", "speed_0.7-1.5", "speed_0.5-2.0")

@@ -16,7 +16,7 @@ from airhockey_jax.config import ConfigError
 def conf_dir() -> str:
     """The Hydra config tree: `conf/` of the source tree, or the copy an installed wheel ships
     inside the package (pyproject.toml maps `conf/` to `airhockey_jax/conf`)."""
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the package, above running/
+    here = os.path.dirname(os.path.abspath(__file__))  # the package
     for path in (os.path.join(here, "conf"), os.path.join(os.path.dirname(here), "conf")):
         if os.path.isfile(os.path.join(path, "config.yaml")):
             return path
