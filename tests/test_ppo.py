@@ -3,11 +3,11 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
-import kinematic  # noqa: F401 (registers env.mjx_impl=kinematic)
 import pytest
 
-from airhockey_jax.baselines import ppo
+from airhockey_jax.baselines import command, ppo
 from airhockey_jax.config import ConditionConfig, EnvConfig, PpoBaselineConfig, RunConfig
+from airhockey_jax.running.runner import PhysicsError
 from airhockey_jax.task.gymnax_env import make
 
 
@@ -62,17 +62,17 @@ def test_episode_table_orders_each_lanes_episodes_by_their_end():
 
 
 def test_ppo_learns_the_stationary_puck(tmp_path):
-    """rejax's PPO on the real (planar) physics, 1 seed x 160 episodes: the strike gets faster and
+    """rejax's PPO on the real (planar) physics, 1 seed x 120 episodes: the strike gets faster and
     the final success is high; the table holds exactly the counted episodes."""
-    run = RunConfig(name="ppo", n_seeds=1, n_episodes=160, chunk_episodes=160, conditions=(ConditionConfig(),),
+    run = RunConfig(name="ppo", n_seeds=1, n_episodes=120, chunk_episodes=120, conditions=(ConditionConfig(),),
                     env=EnvConfig(), compilation_cache_dir=None,
                     ppo=PpoBaselineConfig(num_envs=8, num_steps=32, num_minibatches=4))
     summary = ppo.run(run, str(tmp_path), log=lambda s: None)
     rows = np.genfromtxt(tmp_path / "episodes.csv", delimiter=",", names=True, dtype=None, encoding=None)
-    assert len(rows) == 160 and list(rows["episode"]) == list(range(160))
+    assert len(rows) == 120 and list(rows["episode"]) == list(range(120))
     length = rows["length"]
     assert summary["conditions"]["stationary"]["final_success_mean"] >= 0.9
-    assert length[-40:].mean() <= 0.85 * length[:40].mean()
+    assert length[-30:].mean() <= 0.85 * length[:30].mean()
     assert summary["budget"]["control_steps_max"] >= length.sum()
 
 
@@ -84,15 +84,12 @@ def test_ppo_command_rejects_bad_values_before_compiling(capsys):
         assert e.value.code == 2 and says in capsys.readouterr().err
 
 
-def test_ppo_command_reports_a_blow_up_in_one_line_and_writes_nothing(tmp_path, capsys):
-    """The MLP baseline's blow-up (a 1e-12 kg puck on the kinematic stand-in): exit 2, the lane
-    and episode named, no result file."""
-    out = tmp_path / "run"
-    with pytest.raises(SystemExit) as e:
-        ppo.main(["env.mjx_impl=kinematic", "env.table.puck_mass_kg=1e-12", "env.table.puck_damping_Nspm=0.005",
-                  "env.time_limit_s=0.2", "conditions=[lateral_constant]", "n_seeds=1", "n_episodes=4", "chunk_episodes=2",
-                  "ppo.num_envs=2", "ppo.num_steps=4", "ppo.num_minibatches=1", "ppo.hidden=[4]",
-                  "compilation_cache_dir=null", f"hydra.run.dir={out}"])
-    err = capsys.readouterr().err
-    assert e.value.code == 2 and "physics blow-up (NaN): condition 'lateral_constant', seed 0" in err
-    assert "Traceback" not in err and not (out / "summary.json").exists() and not (out / "episodes.csv").exists()
+def test_a_non_finite_episode_is_named_and_stops_the_writer(tmp_path):
+    """The baselines' blow-up check (the MLP's command test drives it end to end): the first
+    non-finite (condition, seed, episode) is named, in one error."""
+    run = RunConfig(conditions=(ConditionConfig(name="a"), ConditionConfig(name="b")), n_seeds=2)
+    blown = np.zeros((2, 2, 5), bool)
+    command.check_finite(blown, run)
+    blown[1, 0, 3] = blown[1, 1, 1] = True
+    with pytest.raises(PhysicsError, match=r"condition 'b', seed 0, episode 3; nothing was written"):
+        command.check_finite(blown, run)

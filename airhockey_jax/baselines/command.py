@@ -9,10 +9,22 @@ import os
 import sys
 from typing import Callable
 
+import numpy as np
+
 from airhockey_jax.analysis import results
 from airhockey_jax.config import ConfigError, RunConfig
 from airhockey_jax.running import rundir
 from airhockey_jax.running.runner import PhysicsError, layout, quiet_libraries, use_compilation_cache
+
+
+def check_finite(blown, run_cfg: RunConfig) -> None:
+    """PhysicsError naming the first (condition, seed, episode) where `blown` (C, S, E) is True:
+    a blow-up is reported with where it happened, never written as a result."""
+    bad = np.argwhere(np.asarray(blown))
+    if bad.size:
+        c, s, e = bad[0]
+        raise PhysicsError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
+                           "nothing was written")
 
 
 def write_results(run_cfg: RunConfig, out_dir: str, grid: dict, summary: dict, log=print) -> dict:

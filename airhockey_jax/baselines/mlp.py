@@ -31,9 +31,9 @@ import numpy as np
 import optax
 
 from airhockey_jax.baselines import command
-from airhockey_jax.baselines.command import write_results
+from airhockey_jax.baselines.command import check_finite, write_results
 from airhockey_jax.config import EnvConfig, MlpBaselineConfig, ReadoutConfig, RunConfig
-from airhockey_jax.running.runner import PhysicsError, compiler_options, seed_keys
+from airhockey_jax.running.runner import compiler_options, seed_keys
 from airhockey_jax.task.env import AirHockeyEnv, Episode, Transition, rollout, start
 from airhockey_jax.train import Condition, Tally, conditions_pytree
 from airhockey_jax.tree import tree_where
@@ -169,11 +169,7 @@ def run(run_cfg: RunConfig, out_dir: str, log=print) -> dict:
     _, metrics = jax.device_get(lanes(keys, conds))
     C, S = len(run_cfg.conditions), run_cfg.n_seeds
     grid = {k: np.asarray(v).reshape(C, S, -1) for k, v in metrics.items()}
-    bad = np.argwhere(grid["nan_step"] >= 0)
-    if bad.size:
-        c, s, e = bad[0]
-        raise PhysicsError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
-                           "nothing was written")
+    check_finite(grid["nan_step"] >= 0, run_cfg)
     summary = {"name": run_cfg.name, "baseline": "mlp_policy_gradient", "n_seeds": S, "n_episodes": run_cfg.n_episodes,
                "physics": run_cfg.env.mjx_impl, "mlp": dataclasses.asdict(cfg), "decision_flops": decision_flops(cfg),
                "wall_s": time.perf_counter() - t0}

@@ -36,9 +36,9 @@ import numpy as np
 from flax import struct
 
 from airhockey_jax.baselines import command
-from airhockey_jax.baselines.command import write_results
+from airhockey_jax.baselines.command import check_finite, write_results
 from airhockey_jax.config import PpoBaselineConfig, RunConfig
-from airhockey_jax.running.runner import PhysicsError, compiler_options, seed_keys
+from airhockey_jax.running.runner import compiler_options, seed_keys
 from airhockey_jax.task.gymnax_env import AirHockeyGymnax, env_params
 
 LOG_FIELDS = ("success", "ret", "length", "end_step", "finite")  # one row per completed episode
@@ -167,11 +167,7 @@ def run(run_cfg: RunConfig, out_dir: str, log=print) -> dict:
     keys = jnp.stack([seed_keys(run_cfg)] * len(run_cfg.conditions))  # the sweep's seed keys, one per seed
     logged = jax.device_get(lanes.train(keys))
     table = episode_table(logged, run_cfg.n_episodes)
-    bad = np.argwhere(table["finite"] < 1)
-    if bad.size:
-        c, s, e = bad[0]
-        raise PhysicsError(f"physics blow-up (NaN): condition {run_cfg.conditions[c].name!r}, seed {s}, episode {e}; "
-                           "nothing was written")
+    check_finite(table["finite"] < 1, run_cfg)
     grid = {"success": table["success"] > 0.5, "ret": table["ret"], "length": table["length"].astype(np.int32)}
     end = table["end_step"][..., -1]  # each environment's control steps until the lane's last counted episode ended
     summary = {"name": run_cfg.name, "baseline": "ppo_rejax", "observes": "the six observed variables (robot frame)",
