@@ -1,4 +1,4 @@
-"""Benchmarks (figures, not tests): `python -m airhockey_jax.benchmarks {env,agent,levers,kernels,scaling}`.
+"""Benchmarks (figures, not tests): `python -m airhockey_jax.benchmarks {env,agent,levers,kernels,scaling,compile}`.
 
 env    : environment control steps per second (each 20 physics substeps with primitives, IK and
          the joint controller) of the MJX env at several lane counts, side by side with the same
@@ -16,10 +16,13 @@ kernels: the kernels (top-level instructions: fusions, library calls, copies) of
          physics substep per `levers` variant, on this backend: what a latency-bound substep costs.
 scaling: the sweep's sharded program on 1, 2, 4, ... visible devices at a fixed number of lanes
          per device: steps/s per device and the efficiency against one device.
+compile: a run's start-up (`--experiment NAME`, default smoke; `--set` any sweep key): each of its
+         programs traced, lowered and compiled by XLA in turn without the persistent cache, with
+         jaxpr and HLO sizes, and the per-lane equations of the env step, physics and decision.
 Each prints a table last; `--json PATH` also writes the figures with the record's date, commit
 and device (`record`).
 
 Modules: `record` (what a record names), `workload` (the benchmarks' run and launch, the
 config overrides), `throughput` (env, agent, scaling), `numpy_baseline` (the agent and the
-controller without JAX), `levers` (the lever table, kernel counts), `__main__` (the CLI).
+controller without JAX), `levers` (the lever table, kernel counts), `compile` (start-up by program and stage), `__main__` (the CLI).
 """

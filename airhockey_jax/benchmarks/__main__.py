@@ -39,9 +39,35 @@ def _main_kernels(args):
     _write_json(args.json, meta, rows)
 
 
+def _main_compile(args):
+    from airhockey_jax.benchmarks.compile import bench_compile
+    from airhockey_jax.running.experiment import build_run_config, compose
+
+    try:
+        run = build_run_config(compose([f"+experiment={args.experiment}", "compilation_cache_dir=null",
+                                        f"cpu_devices={args.cpu_devices}", *args.set])[0])
+    except ConfigError as e:
+        raise SystemExit(f"configuration error: {e}")
+    rows, pieces = bench_compile(run)
+    meta = _meta(args)
+    meta.update(experiment=args.experiment, lanes=len(run.conditions) * run.n_seeds, **pieces)
+    print(f"\n# start-up of +experiment={args.experiment} ({meta['lanes']} lanes, {run.agent.reservoir.n_neurons} neurons), "
+          f"each program in turn, no persistent cache, on {meta['device']}, commit {meta['commit']}, {meta['date']}, "
+          f"jax {meta['jax']}")
+    print("| program | trace s | lower s | XLA s | total s | jaxpr equations | HLO instructions |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['program']} | {r['trace_s']:.2f} | {r['lower_s']:.2f} | {r['xla_s']:.2f} | {r['total_s']:.2f} | "
+              f"{r['jaxpr_eqns']} | {r['hlo_instructions']} |")
+    print(f"building the runner (model, backend): {pieces['build_s']:.2f} s; per lane: env step {pieces['env_step_eqns']} "
+          f"equations, of which physics {pieces['physics_eqns']}; agent decision {pieces['agent_act_eqns']}")
+    _write_json(args.json, meta, rows)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m airhockey_jax.benchmarks", description=benchmarks.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("mode", choices=["env", "agent", "levers", "kernels", "scaling"])
+    ap.add_argument("mode", choices=["env", "agent", "levers", "kernels", "scaling", "compile"])
+    ap.add_argument("--experiment", default="smoke", help="compile mode: the run whose programs are timed")
     ap.add_argument("--lanes", type=int, nargs="+", default=None)
     ap.add_argument("--steps", type=int, default=50, help="control steps per lane (env mode)")
     ap.add_argument("--updates", type=int, default=3, help="updates timed (agent mode)")
@@ -57,6 +83,8 @@ def main(argv=None):
     if args.cpu_devices < 1:
         ap.error("--cpu-devices must be >= 1")
     use_cpu_devices(args.cpu_devices)  # before anything starts JAX's backend
+    if args.mode == "compile":  # the sweep's own overrides (any key), not the workload's
+        return _main_compile(args)
     try:
         env_cfg = apply_overrides(args.set)[0]  # bad keys fail here, before any compile
     except ConfigError as e:

@@ -127,16 +127,23 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
         chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"), check_vma=False)
 
     def evaluate(weights, reservoir, cond, key, record):
-        keys = jax.random.split(key, eval_episodes)
-        summ, _, (tr, d) = jax.vmap(fns.episode, (None, None, None, 0))(weights, reservoir, cond, keys)
-        return summ, record.of(tr, d)
+        """Every lane's `eval_episodes` episodes from the same keys, as one vmap over lanes x
+        episodes (each lane's agent repeated per episode): a single batching level traces in
+        about 40 % of the time of a vmap over episodes inside a vmap over lanes, with the same
+        episodes (P(forward) may differ in its last bit: the lanes share the vectorised loops
+        differently)."""
+        n = weights.shape[0]
+        keys = jnp.tile(jax.random.split(key, eval_episodes), (n,))
+        rep = lambda tree: jax.tree.map(lambda x: jnp.repeat(x, eval_episodes, axis=0), tree)
+        summ, _, (tr, d) = jax.vmap(fns.episode)(rep(weights), rep(reservoir), rep(cond), keys)
+        return jax.tree.map(lambda x: x.reshape(n, eval_episodes, *x.shape[1:]), (summ, record.of(tr, d)))
 
     def evaluate_keyed(state, cond, key):
-        return jax.vmap(evaluate, (0, 0, 0, None, None))(state.weights, state.reservoir, cond, key, EvalSteps)
+        return evaluate(state.weights, state.reservoir, cond, key, EvalSteps)
 
     # lanes given as (weights, reservoir, condition), with every per-step field a replay draws
     def evaluate_agents(weights, reservoir, cond, key):
-        return jax.vmap(evaluate, (0, 0, 0, None, None))(weights, reservoir, cond, key, ReplaySteps)
+        return evaluate(weights, reservoir, cond, key, ReplaySteps)
 
     def weights_finite(state):
         return jnp.isfinite(state.weights).all(axis=(-2, -1))

@@ -1,0 +1,84 @@
+"""Where a run's start-up goes: each of the sweep's programs traced, lowered and compiled by XLA
+in turn (one at a time, no persistent cache), with the size of what each stage hands on, and the
+per-lane size of the pieces every program holds (the env's control step, its physics, the
+agent's decision).
+
+    python -m airhockey_jax.benchmarks compile [--experiment smoke] [--set KEY=VALUE ...]
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax
+
+from airhockey_jax.running.runner import Runner
+
+
+def count_eqns(jaxpr) -> int:
+    """Equations of a jaxpr, those of every sub-jaxpr (loop bodies, conditionals, calls) included."""
+    from jax.extend.core import ClosedJaxpr, Jaxpr
+
+    def walk(j) -> int:
+        n = 0
+        for e in j.eqns:
+            n += 1
+            for p in e.params.values():
+                for q in (p if isinstance(p, (tuple, list)) else (p,)):
+                    if isinstance(q, ClosedJaxpr):
+                        n += walk(q.jaxpr)
+                    elif isinstance(q, Jaxpr):
+                        n += walk(q)
+        return n
+
+    return walk(jaxpr.jaxpr if hasattr(jaxpr, "jaxpr") else jaxpr)
+
+
+def _stages(name: str, jitted, *args) -> dict:
+    t0 = time.perf_counter()
+    traced = jitted.trace(*args)
+    t1 = time.perf_counter()
+    lowered = traced.lower()
+    t2 = time.perf_counter()
+    compiled = lowered.compile()
+    t3 = time.perf_counter()
+    hlo = compiled.as_text() or ""
+    return {"program": name, "trace_s": t1 - t0, "lower_s": t2 - t1, "xla_s": t3 - t2, "total_s": t3 - t0,
+            "jaxpr_eqns": count_eqns(traced.jaxpr),
+            "hlo_instructions": sum(1 for line in hlo.splitlines() if " = " in line and not line.lstrip().startswith("//"))}
+
+
+def bench_compile(run) -> tuple[list, dict]:
+    """(a row per program of `run`: trace / lower / XLA seconds and sizes; the per-lane equation
+    counts of its pieces)."""
+    t0 = time.perf_counter()
+    runner = Runner(run)
+    build_s = time.perf_counter() - t0
+    shapes = jax.eval_shape(runner.init, runner.keys, runner.conditions)
+    rows = [_stages("init_lane", runner.init, runner.keys, runner.conditions),
+            _stages("train_chunk", runner.run_chunk, shapes, runner.conditions),
+            _stages("evaluate_keyed", runner.evaluate_keyed, shapes, runner.conditions, runner.eval_key)]
+    pieces = {"build_s": build_s, **piece_sizes(runner)}
+    return rows, pieces
+
+
+def piece_sizes(runner: Runner) -> dict:
+    """Per-lane jaxpr equations of the env's control step, its physics and the agent's decision."""
+    from airhockey_jax.agent.agent import Agent
+    from airhockey_jax.task.env import AirHockeyEnv
+
+    run = runner.run
+    env = AirHockeyEnv(run.env)
+    cond = jax.tree.map(lambda x: x[0], runner.conditions)
+    state = jax.eval_shape(runner.fns.init, jax.random.key(0), cond)
+    obs, s = jax.eval_shape(env.reset, jax.random.key(0), cond.task)
+    agent = Agent(run.agent, run.env.control_dt_s)
+    a_state = jax.eval_shape(lambda o, r: agent.reset(o, r, cond.encoder), obs, state.reservoir)
+    return {
+        "env_step_eqns": count_eqns(jax.make_jaxpr(lambda s: env.step(s, 1, cond.task))(s)),
+        "physics_eqns": count_eqns(jax.make_jaxpr(
+            lambda s: env.physics.control_step(s.physics, s.qd_filt, env.joint_commands(s.plan)[0]))(s)),
+        "agent_act_eqns": count_eqns(jax.make_jaxpr(
+            lambda a, o, w, r, k: agent.act(a, o, w, r, cond.encoder, k, False))(
+                a_state, obs, state.weights, state.reservoir, jax.random.key(1))),
+    }
