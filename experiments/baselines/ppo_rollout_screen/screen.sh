@@ -1,7 +1,7 @@
 #!/bin/bash
 # PPO's rollout size on the tuning seeds (1000-1003), the paper's 8 conditions, 2000 episodes,
 # one run per setting (the rollout's shapes are static), on the CPU:
-#   bash experiments/baselines/ppo/screen.sh OUT_DIR
+#   bash experiments/baselines/ppo_rollout_screen/screen.sh OUT_DIR
 # Writes OUT_DIR/envs_<N>/{episodes.csv.gz, summary.json, fig2c_learning_curves.png} and OUT_DIR/envs_<N>.log.
 set -u
 cd "$(dirname "$0")/../../.."
