@@ -36,6 +36,12 @@ def read(run_dir: str):
         rows = list(csv.DictReader(f))
     with open(os.path.join(run_dir, "summary.json")) as f:
         summary = json.load(f)
+    config = os.path.join(run_dir, "config.yaml")
+    if os.path.exists(config):  # the reservoir's size, for the size curve (experiments/reservoir_size/plot.py)
+        import yaml
+
+        with open(config) as f:
+            summary["n_neurons"] = yaml.safe_load(f)["agent"]["reservoir"]["n_neurons"]
     return rows, summary
 
 
@@ -63,7 +69,8 @@ def file_setting(rows, summary, names, dest: str, source: str):
         f.write(buf.getvalue())
     cond = {new: summary["conditions"][old] for old, new in names.items()}
     ev = {new: summary.get("evaluation", {}).get(old) for old, new in names.items() if old in summary.get("evaluation", {})}
-    out = {"source_run": source, "n_seeds": summary.get("n_seeds"), "n_episodes": summary.get("n_episodes"),
+    out = {"source_run": source, "n_neurons": summary.get("n_neurons"), "n_seeds": summary.get("n_seeds"),
+           "n_episodes": summary.get("n_episodes"),
            "conditions": cond, "evaluation": ev, "wall_s_of_the_run": summary.get("wall_s")}
     with open(os.path.join(dest, "summary.json"), "w") as f:
         json.dump(out, f, indent=1)

@@ -2,6 +2,7 @@
 reservoir and for the two reservoir baselines of the same readout and rule."""
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from tiny import _cond
@@ -38,9 +39,10 @@ def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_ep
     keys = jax.random.split(jax.random.key(42), run.n_seeds)
     init = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
     final, metrics = jax.jit(jax.vmap(fns.train, (0, None)))(keys, cond)
-    eval_keys = jax.random.split(jax.random.key(7), 16)
-    ep = lambda st: jax.vmap(fns.episode, (None, None, None, 0))(st.weights, st.reservoir, cond, eval_keys)[0]
-    evaluate = jax.jit(jax.vmap(ep))  # one program for both states
+    eval_keys = jnp.tile(jax.random.split(jax.random.key(7), 16), (run.n_seeds,))
+    rep = lambda x: jnp.repeat(x, 16, axis=0)  # each seed's agent once per evaluation episode: one vmap level
+    ep = lambda st: jax.vmap(fns.episode, (0, 0, None, 0))(rep(st.weights), jax.tree.map(rep, st.reservoir), cond, eval_keys)[0]
+    evaluate = jax.jit(ep)  # one program for both states
     before, after = jax.device_get(evaluate(init)), jax.device_get(evaluate(final))
     assert after["success"].mean() >= 0.9
     assert after["success"].mean() >= before["success"].mean() + 0.25

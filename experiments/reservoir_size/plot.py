@@ -2,7 +2,7 @@
 reservoir neurons N, one line per condition, from the runs' own summary.json files (a run
 directory or the file itself); prints the per-run table too.
 
-    python experiments/reservoir_size/plot.py OUT.png RUN_DIR_OR_SUMMARY [...]
+    python experiments/reservoir_size/plot.py OUT.png RUN_DIR_OR_SUMMARY [...] [--title TEXT]
 """
 
 import json
@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def main(out: str, run_dirs: list[str]) -> None:
+def main(out: str, run_dirs: list[str], title: str | None = None) -> None:
     paths = [pathlib.Path(d) if pathlib.Path(d).is_file() else pathlib.Path(d) / "summary.json" for d in run_dirs]
     runs = sorted((json.loads(p.read_text()) for p in paths), key=lambda s: s["n_neurons"])
     names = list(runs[0]["conditions"])
@@ -42,10 +42,12 @@ def main(out: str, run_dirs: list[str]) -> None:
     ax.set_ylabel(f"success, last {window} of {runs[0]['n_episodes']} episodes (%)")
     ax.set_ylim(0, 100)
     ax.legend(fontsize=8)
-    ax.set_title(f"Eq. 1, lr = 2.5e-7 x 1020 / N, {runs[0]['n_seeds']} seeds (IQR bars)", fontsize=9)
+    ax.set_title(title or f"Eq. 1, lr = 2.5e-7 x 1020 / N, {runs[0]['n_seeds']} seeds (IQR bars)", fontsize=9)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2:])
+    args = sys.argv[2:]
+    title = args[args.index("--title") + 1] if "--title" in args else None
+    main(sys.argv[1], [a for i, a in enumerate(args) if a != "--title" and (i == 0 or args[i - 1] != "--title")], title)
