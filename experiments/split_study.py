@@ -6,7 +6,7 @@ RUN_DIR holds the run's episodes.csv(.gz), summary.json and config.yaml. A condi
 `<condition>_<tag>@<rule>` goes to DEST/<tag>/ as `<condition>@<rule>`; without --tags the whole
 run goes to DEST/. Each folder gets episodes.csv.gz, summary.json (the run's statistics of its
 conditions, its evaluation, the run's config fingerprint keys) and fig2c_learning_curves.png
-(a row per rule, the paper's targets and the untrained agent's line). Prints (and with
+(a row per rule, the paper's targets and the untrained agent's line, as a 64-colour PNG). Prints (and with
 --out-table writes) a markdown table: final success per setting, rule and condition.
 """
 
@@ -87,7 +87,11 @@ def file_setting(rows, summary, names, dest: str, source: str):
     grid_rows = [(rule, np.stack([succ[f"{b}@{rule}"] for b in bases]),
                   {b: ev[f"{b}@{rule}"]["success_before"] for b in bases if ev.get(f"{b}@{rule}")}) for rule in rules]
     panels = [declared().get(b, {}).get("panel", "") or "conditions" for b in bases]
-    plot_learning_curves(bases, panels, None, os.path.join(dest, "fig2c_learning_curves.png"), rows=grid_rows)
+    figure = os.path.join(dest, "fig2c_learning_curves.png")
+    plot_learning_curves(bases, panels, None, figure, rows=grid_rows)
+    from PIL import Image  # a 64-colour palette: a quarter of the bytes, the same picture
+
+    Image.open(figure).convert("RGB").quantize(colors=64, method=Image.Quantize.MEDIANCUT).save(figure, optimize=True)
     return {n: (cond[n]["final_success_mean"], episodes_to_reach(moving_average(succ[n].astype(float)).mean(0), 0.9))
             for n in new}
 
