@@ -119,3 +119,13 @@ def test_make_refuses_bad_input_before_compiling():
         make({"name": "off", "x_m": 5.0, "y_m": 5.0})
     with pytest.raises(ConfigError, match="declared name or a mapping"):
         make(3)
+
+
+def test_without_gymnax_the_import_names_the_extra():
+    """Where gymnax is not installed, importing the env says which extra installs it."""
+    import subprocess
+    import sys
+
+    code = "import sys; sys.modules['gymnax'] = None\ntry:\n    import airhockey_jax.task.gymnax_env\nexcept ImportError as e:\n    print(e)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120).stdout
+    assert 'needs gymnax: pip install -e ".[gymnax]"' in out

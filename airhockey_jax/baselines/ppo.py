@@ -33,7 +33,12 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
+
+try:  # the optional dependencies: pip install -e ".[ppo]"
+    import rejax  # noqa: F401 (checked here, imported where the algorithm is built)
+    from flax import struct
+except ImportError as e:
+    raise ImportError(f'the PPO baseline needs gymnax and rejax: pip install -e ".[ppo]" ({e})') from e
 
 from airhockey_jax.baselines import command
 from airhockey_jax.baselines.command import check_finite, write_results

@@ -31,8 +31,11 @@ from typing import Any, Dict, Tuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
-from gymnax.environments import environment, spaces
+try:  # the optional dependency: pip install -e ".[gymnax]"
+    from flax import struct
+    from gymnax.environments import environment, spaces
+except ImportError as e:
+    raise ImportError(f'airhockey_jax.task.gymnax_env needs gymnax: pip install -e ".[gymnax]" ({e})') from e
 
 from airhockey_jax.catalogue import expand
 from airhockey_jax.config import ConditionConfig, ConfigError, EnvConfig, from_dict, to_dict
