@@ -32,8 +32,9 @@ def main(out: str, run_dirs: list[str], title: str | None = None) -> None:
     n = [s["n_neurons"] for s in runs]
     for c in names:
         mean = [100 * s["conditions"][c]["final_success_mean"] for s in runs]
-        iqr = [[100 * (s["conditions"][c]["final_success_mean"] - s["conditions"][c]["final_success_iqr"][0]) for s in runs],
-               [100 * (s["conditions"][c]["final_success_iqr"][1] - s["conditions"][c]["final_success_mean"]) for s in runs]]
+        # the bars span the IQR; a mean outside it (a skewed spread) gets no bar on that side
+        iqr = [[max(0.0, 100 * (s["conditions"][c]["final_success_mean"] - s["conditions"][c]["final_success_iqr"][0])) for s in runs],
+               [max(0.0, 100 * (s["conditions"][c]["final_success_iqr"][1] - s["conditions"][c]["final_success_mean"])) for s in runs]]
         ax.errorbar(n, mean, yerr=iqr, marker="o", capsize=3, label=c)
     ax.set_xscale("log", base=2)
     ax.set_xticks(n, [str(v) for v in n])
