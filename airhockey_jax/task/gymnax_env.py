@@ -31,6 +31,7 @@ from typing import Any, Dict, Tuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+
 try:  # the optional dependency: pip install -e ".[gymnax]"
     from flax import struct
     from gymnax.environments import environment, spaces
