@@ -26,10 +26,10 @@ import numpy as np
 import yaml
 
 from airhockey_jax.analysis import results
-from airhockey_jax.config import ConfigError, RunConfig
+from airhockey_jax.config import ConfigError, RunConfig, to_dict
 from airhockey_jax.running import rundir
 from airhockey_jax.running.checkpoint import empty_metrics, restore_latest, to_saveable
-from airhockey_jax.running.experiment import build_run_config, compose, to_dict
+from airhockey_jax.running.experiment import build_run_config, compose
 from airhockey_jax.running.logger import NullLogger, chunk_scalars, make_logger
 from airhockey_jax.running.runner import (
     LearningError,

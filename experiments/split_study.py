@@ -21,7 +21,8 @@ import os
 
 import numpy as np
 
-from airhockey_jax.analysis.results import episodes_to_reach, moving_average, plot_learning_curves
+from airhockey_jax.analysis.results import plot_learning_curves
+from airhockey_jax.analysis.viz import success_grid
 from airhockey_jax.catalogue import conditions as declared
 
 SHORT = {"stationary": "stationary", "lateral_constant": "lateral", "speed_1.0-1.5": "[1.0, 1.5]",
@@ -78,12 +79,8 @@ def file_setting(rows, summary, names, dest: str, source: str):
     new = list(names.values())
     bases = list(dict.fromkeys(n.partition("@")[0] for n in new))
     rules = list(dict.fromkeys(n.partition("@")[2] for n in new))
-    n_seeds = 1 + max(int(r["seed"]) for r in rows)
-    n_ep = 1 + max(int(r["episode"]) for r in rows)
-    succ = {n: np.zeros((n_seeds, n_ep), bool) for n in new}
-    for r in rows:
-        if r["condition"] in names:
-            succ[names[r["condition"]]][int(r["seed"]), int(r["episode"])] = r["success"] == "1"
+    all_names, success = success_grid(rows)
+    succ = {new_name: success[all_names.index(old)] for old, new_name in names.items()}
     grid_rows = [(rule, np.stack([succ[f"{b}@{rule}"] for b in bases]),
                   {b: ev[f"{b}@{rule}"]["success_before"] for b in bases if ev.get(f"{b}@{rule}")}) for rule in rules]
     panels = [declared().get(b, {}).get("panel", "") or "conditions" for b in bases]
@@ -92,8 +89,7 @@ def file_setting(rows, summary, names, dest: str, source: str):
     from PIL import Image  # a 64-colour palette: a quarter of the bytes, the same picture
 
     Image.open(figure).convert("RGB").quantize(colors=64, method=Image.Quantize.MEDIANCUT).save(figure, optimize=True)
-    return {n: (cond[n]["final_success_mean"], episodes_to_reach(moving_average(succ[n].astype(float)).mean(0), 0.9))
-            for n in new}
+    return {n: cond[n]["final_success_mean"] for n in new}
 
 
 def main(argv=None):
@@ -122,7 +118,7 @@ def main(argv=None):
                      "|---|---|" + "---|" * len(bases)]
         for rule in rules:
             lines.append(f"| {tag or os.path.basename(os.path.normpath(a.dest))} | {rule} | " +
-                         " | ".join(f"{100 * stats[f'{b}@{rule}'][0]:.1f}" for b in bases) + " |")
+                         " | ".join(f"{100 * stats[f'{b}@{rule}']:.1f}" for b in bases) + " |")
     table = "\n".join(lines) + "\n"
     print(table)
     if a.out_table:

@@ -2,9 +2,9 @@
 
 import pytest
 
-from airhockey_jax.config import ConfigError, RunConfig
 from airhockey_jax import catalogue
-from airhockey_jax.running.experiment import build_run_config, to_dict
+from airhockey_jax.config import ConfigError, RunConfig, to_dict
+from airhockey_jax.running.experiment import build_run_config
 
 
 def test_declared_names_and_like_resolve_to_the_declared_fields():

@@ -11,8 +11,8 @@ import kinematic  # noqa: F401  (registers env.mjx_impl=kinematic)
 import pytest
 import yaml
 
-from airhockey_jax.config import AgentConfig, ConfigError, EncoderConfig, EnvConfig, ReservoirConfig, RunConfig, readout_of
-from airhockey_jax.running.experiment import build_run_config, compose, to_dict
+from airhockey_jax.config import AgentConfig, ConfigError, EncoderConfig, EnvConfig, ReservoirConfig, RunConfig, readout_of, to_dict
+from airhockey_jax.running.experiment import build_run_config, compose
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

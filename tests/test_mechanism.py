@@ -1,8 +1,6 @@
 """Eq. 1's geometry (analysis/mechanism.py): its measures against a brute-force evaluation, the
 sign of the logit update against the rule's own step, and the command on a finished run."""
 
-import json
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -10,7 +8,7 @@ import pytest
 
 from airhockey_jax.agent import readout as ro
 from airhockey_jax.analysis import mechanism
-from airhockey_jax.config import ConfigError, ReadoutConfig
+from airhockey_jax.config import ReadoutConfig
 
 
 def test_measures_match_a_brute_force_evaluation():

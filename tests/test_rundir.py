@@ -326,7 +326,7 @@ def test_a_dangling_link_as_the_output_directory_is_named(tmp_path):
 def test_a_start_that_failed_before_any_result_does_not_block_the_directory(tmp_path):
     """A fingerprint with no checkpoint and no result (a start that failed while compiling) leaves
     nothing to keep: another configuration may start there. A damaged fingerprint is named."""
-    from airhockey_jax.running.experiment import to_dict
+    from airhockey_jax.config import to_dict
 
     run = tiny_run()
     fp = lambda r: rundir.result_config(to_dict(r))
@@ -355,7 +355,7 @@ def test_an_option_added_since_a_run_defaults_to_that_run(tmp_path):
     configuration while the option keeps its default (which is the behaviour that wrote it), and
     another configuration once it does not; a key absent from the old run counts at any depth."""
     from airhockey_jax.config import PrimitiveConfig
-    from airhockey_jax.running.experiment import to_dict
+    from airhockey_jax.config import to_dict
 
     run = tiny_run()
     old = rundir.result_config(to_dict(run))
@@ -382,7 +382,7 @@ def test_an_option_whose_default_changed_behaviour_means_its_old_value_where_abs
     not what older runs did (weights): a fingerprint without it is the weights' configuration,
     and resuming it with multiplicities is another configuration whose message says what the
     old run did."""
-    from airhockey_jax.running.experiment import to_dict
+    from airhockey_jax.config import to_dict
 
     run = tiny_run()
     old = rundir.result_config(to_dict(run))

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from airhockey_jax.analysis.saved import lane_of, load_run, read_run
-from airhockey_jax.config import ConfigError
+from airhockey_jax.config import ConfigError, to_dict
 from airhockey_jax.running import rundir
 
 FORMAT = "airhockey_jax.agent/2"  # /2: the input synapses as multiplicities and per-neuron weights
@@ -79,8 +79,6 @@ def export_agent(run_dir: str, out: str | None = None, condition: str | None = N
                  compilation_cache: bool = False) -> str:
     """Write one agent of the finished run in run_dir (default file: RUN_DIR/agents/<condition>_seed<i>.npz);
     returns the path. The file is written atomically."""
-    from airhockey_jax.running.experiment import to_dict
-
     if out is not None:
         rundir.check_output(out, directory=False)
     run = read_run(run_dir)

@@ -28,9 +28,9 @@ import numpy as np
 from airhockey_jax import catalogue
 from airhockey_jax.analysis import results
 from airhockey_jax.analysis.saved import check_finished, load_run, read_run
-from airhockey_jax.config import ConfigError, readout_of
+from airhockey_jax.config import ConfigError, readout_of, to_dict
 from airhockey_jax.running import rundir
-from airhockey_jax.running.experiment import compose, to_dict
+from airhockey_jax.running.experiment import compose
 
 
 def experiment_conditions(name: str) -> list:

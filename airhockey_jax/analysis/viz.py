@@ -314,6 +314,19 @@ def top_view(path: str, lead_s: float):
     print(f"wrote {path}")
 
 
+def success_grid(rows):
+    """(condition names in table order, success (C, S, E) bool) of per-episode rows as
+    `results.episodes_csv` writes them (dicts of its columns)."""
+    names = list(dict.fromkeys(r["condition"] for r in rows))
+    n_seeds = 1 + max(int(r["seed"]) for r in rows)
+    n_ep = 1 + max(int(r["episode"]) for r in rows)
+    success = np.zeros((len(names), n_seeds, n_ep), bool)
+    index = {n: i for i, n in enumerate(names)}
+    for r in rows:
+        success[index[r["condition"]], int(r["seed"]), int(r["episode"])] = r["success"] == "1"
+    return names, success
+
+
 def read_report(report_dir: str):
     """(condition names, success (C, S, E) bool, the untrained agent's success per condition) of
     a report folder (`analysis.report`: episodes.csv.gz and summary.json) or a run directory."""
@@ -329,13 +342,7 @@ def read_report(report_dir: str):
     if table is None or not os.path.isfile(summary):
         raise ConfigError(f"{report_dir} holds no episodes.csv(.gz) and summary.json (a report or run directory)")
     with (gzip.open(table, "rt") if table.endswith(".gz") else open(table)) as f:
-        rows = list(csv.DictReader(f))
-    names = list(dict.fromkeys(r["condition"] for r in rows))
-    n_seeds = 1 + max(int(r["seed"]) for r in rows)
-    n_ep = 1 + max(int(r["episode"]) for r in rows)
-    success = np.zeros((len(names), n_seeds, n_ep), bool)
-    for r in rows:
-        success[names.index(r["condition"]), int(r["seed"]), int(r["episode"])] = r["success"] == "1"
+        names, success = success_grid(list(csv.DictReader(f)))
     with open(summary) as f:
         ev = json.load(f).get("evaluation", {})
     return names, success, {n: v["success_before"] for n, v in ev.items()}
@@ -346,8 +353,8 @@ def fig2c(reports, path: str):
     (labelled by its folder name), DIR also `DIR1+DIR2` (one rule's reports side by side); the
     paper's targets and each report's untrained agent as in `results.plot_learning_curves`."""
     from airhockey_jax.analysis.results import plot_learning_curves
-    from airhockey_jax.config import ConfigError
     from airhockey_jax.catalogue import conditions
+    from airhockey_jax.config import ConfigError
 
     rows, names = [], None
     for item in reports:

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -105,14 +105,10 @@ class EpisodeLog:
         return obs, new, reward, done, info
 
 
-class PpoLanes(NamedTuple):
-    train: Any  # (keys (C, S), stacked env params (C,)) -> LoggedState of every lane's environments
-    algo: Any  # the rejax PPO object (its static fields: the rollout and network shapes)
-
-
 def make_ppo(run_cfg: RunConfig):
-    """rejax's PPO over the run's environment and `run_cfg.ppo`, and the lanes' training program:
-    each lane iterates until its environments completed `n_episodes` episodes."""
+    """The lanes' training program, keys (C, S) -> every lane's `LoggedState`: rejax's PPO over
+    the run's environment and `run_cfg.ppo`, each lane iterating until its environments completed
+    `n_episodes` episodes."""
     from rejax import PPO
 
     cfg: PpoBaselineConfig = run_cfg.ppo
@@ -141,13 +137,12 @@ def make_ppo(run_cfg: RunConfig):
     stacked = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *params)
     options = dict(compiler_options(run_cfg, jax.default_backend())) or None  # the sweep's XLA options
     train = jax.jit(jax.vmap(jax.vmap(lane, (0, None)), (0, 0)), compiler_options=options)  # (conditions, seeds)
-    return PpoLanes(train=lambda keys: train(keys, stacked), algo=algo)
+    return lambda keys: train(keys, stacked)
 
 
 def episode_table(logged: LoggedState, n_episodes: int) -> dict:
     """Each lane's first `n_episodes` completed episodes in the order they ended (ties by
-    environment): field -> (C, S, n_episodes), and the control step (of each environment) at which
-    the last of them ended, (C, S)."""
+    environment): field of `LOG_FIELDS` -> (C, S, n_episodes)."""
     log, n_done = np.asarray(logged.log), np.asarray(logged.n_done)  # (C, S, E, cap, F), (C, S, E)
     C, S, E, cap, F = log.shape
     out = {f: np.zeros((C, S, n_episodes), np.float32) for f in LOG_FIELDS}
@@ -168,9 +163,9 @@ def run(run_cfg: RunConfig, out_dir: str, log=print) -> dict:
     the run's tables and figure."""
     t0 = time.perf_counter()
     cfg = run_cfg.ppo
-    lanes = make_ppo(run_cfg)
+    train = make_ppo(run_cfg)
     keys = jnp.stack([seed_keys(run_cfg)] * len(run_cfg.conditions))  # the sweep's seed keys, one per seed
-    logged = jax.device_get(lanes.train(keys))
+    logged = jax.device_get(train(keys))
     table = episode_table(logged, run_cfg.n_episodes)
     check_finite(table["finite"] < 1, run_cfg)
     grid = {"success": table["success"] > 0.5, "ret": table["ret"], "length": table["length"].astype(np.int32)}

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from typing import Tuple
 
-from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, TableConfig, check
+from airhockey_jax.config import ROBOT_BASE_WORLD_X_M, ConditionConfig, ConfigError, TableConfig, check
 
 
 # Playing area in the robot frame (docs/facts.md §1).
@@ -37,3 +37,11 @@ def check_puck_start(table: TableConfig, x_m: float, y_m: float, x_window_m: flo
     check(x_lo + r <= xa and xb <= x_hi - r and y_lo + r <= ya and yb <= y_hi - r,
            f"puck start x in [{xa:.3f}, {xb:.3f}], y in [{ya:.3f}, {yb:.3f}] m (robot frame) is outside the table: "
            f"the puck centre must stay in x [{x_lo + r:.3f}, {x_hi - r:.3f}], y [{y_lo + r:.3f}, {y_hi - r:.3f}]")
+
+
+def check_condition_start(table: TableConfig, c: ConditionConfig) -> None:
+    """`check_puck_start` of a declared condition, the ConfigError naming the condition."""
+    try:
+        check_puck_start(table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps, c.y_window_m, c.speeds_mps)
+    except ConfigError as e:
+        raise ConfigError(f"condition {c.name!r}: {e}") from None

@@ -19,9 +19,9 @@ import jax
 
 from airhockey_jax import catalogue
 from airhockey_jax.catalogue import conf_dir, experiments
-from airhockey_jax.config import ConfigError, RunConfig, from_dict, to_dict  # noqa: F401 (to_dict: the runs' writer)
+from airhockey_jax.config import ConfigError, RunConfig, from_dict, to_dict
 from airhockey_jax.physics import check_backend
-from airhockey_jax.physics.geometry import check_puck_start
+from airhockey_jax.physics.geometry import check_condition_start
 from airhockey_jax.running.logger import LOGGERS
 
 
@@ -117,11 +117,7 @@ def build_run_config(data: Dict[str, Any]) -> RunConfig:
     run.validate()
     check_backend(run.env)
     for c in run.conditions:
-        try:
-            check_puck_start(run.env.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps, c.y_window_m,
-                             c.speeds_mps)
-        except ConfigError as e:
-            raise ConfigError(f"condition {c.name!r}: {e}") from None
+        check_condition_start(run.env.table, c)
     if run.logger not in LOGGERS:
         raise ConfigError(f"logger must be one of {sorted(LOGGERS)}, got {run.logger!r}")
     if run.compilation_cache_dir:  # absolute, so a report run from elsewhere finds the run's cache

@@ -103,6 +103,11 @@ class StepInfo:
     terminated: jnp.ndarray  # bool: the episode ended for a reason other than the time limit
 
 
+def physics_finite(physics: PhysicsState) -> jnp.ndarray:
+    """Whether a physics state's positions and velocities are all finite."""
+    return jnp.all(jnp.isfinite(physics.qpos)) & jnp.all(jnp.isfinite(physics.qvel))
+
+
 def _concrete(x) -> bool:
     """Whether x is a value here (not a tracer under jit/vmap), so it can be checked now."""
     return not isinstance(x, jax.core.Tracer)
@@ -242,7 +247,7 @@ class AirHockeyEnv:
         state = EnvState(physics=physics, plan=plan, action=action, qd_filt=qd_filt, step=state.step + 1)
         obs = self.observation(state)
         reward, success, dist = self.reward(obs)
-        finite = jnp.all(jnp.isfinite(physics.qpos)) & jnp.all(jnp.isfinite(physics.qvel))
+        finite = physics_finite(physics)
         terminated = self._terminated(obs, success, finite)
         done = terminated | (state.step >= self.cfg.max_steps)
         return obs, state, reward, done, StepInfo(success=success, distance_m=dist, finite=finite,
@@ -252,8 +257,7 @@ class AirHockeyEnv:
         """Whether `state` ends the episode other than by the time limit: Eq. 2's success, the
         puck unreachable (`unreachable`) or the physics state not finite."""
         obs = self.observation(state)
-        finite = jnp.all(jnp.isfinite(state.physics.qpos)) & jnp.all(jnp.isfinite(state.physics.qvel))
-        return self._terminated(obs, self.reward(obs)[1], finite)
+        return self._terminated(obs, self.reward(obs)[1], physics_finite(state.physics))
 
     def _terminated(self, obs, success, finite):
         return success | self.unreachable(obs) | ~finite

@@ -41,7 +41,7 @@ except ImportError as e:
 from airhockey_jax.catalogue import expand
 from airhockey_jax.config import ConditionConfig, ConfigError, EnvConfig, from_dict, to_dict
 from airhockey_jax.physics import check_backend
-from airhockey_jax.physics.geometry import check_puck_start, table_bounds_robot
+from airhockey_jax.physics.geometry import check_condition_start, table_bounds_robot
 from airhockey_jax.task import env as task_env
 
 
@@ -186,11 +186,7 @@ def make(condition, **overrides) -> Tuple[AirHockeyGymnax, EnvParams]:
     puck start off the table."""
     cfg = env_config(**overrides)
     c = condition_config(condition)
-    try:
-        check_puck_start(cfg.table, c.x_m, c.y_m, c.x_window_m, c.speed_min_mps, c.speed_max_mps, c.y_window_m,
-                         c.speeds_mps)
-    except ConfigError as e:
-        raise ConfigError(f"condition {c.name!r}: {e}") from None
+    check_condition_start(cfg.table, c)
     env = AirHockeyGymnax(cfg, c)
     return env, env.default_params
 
