@@ -152,15 +152,17 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
             "results from the last checkpoint")
 
     t0 = time.time()
-    # the training chunk compiles on a helper thread, from the state's shapes and shardings, while
-    # the initial state and the evaluation compile and run here: XLA's compile releases the GIL,
-    # so the compiles overlap each other and the tracing, and the chunk's jit reuses the program
+    # the chunk (training and evaluation: one program) compiles on a helper thread, from the
+    # state's shapes and shardings, while the initial state compiles and runs here: XLA's compile
+    # releases the GIL, so the two compiles overlap, and the chunk's jit reuses the program
     state_shapes = jax.eval_shape(runner.init, runner.keys, runner.conditions)
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        chunk_compiled = pool.submit(lambda: runner.run_chunk.lower(state_shapes, runner.conditions).compile())
+        chunk_compiled = pool.submit(lambda: runner.chunk.lower(state_shapes, runner.conditions, runner.eval_key,
+                                                                runner.training).compile())
         state = runner.init(runner.keys, runner.conditions)
-        before = runner.grid(runner.evaluate(state))  # the untrained agent (init is deterministic)
         chunk_compiled.result()
+    state, before = runner.evaluate(state)  # the untrained agent (init is deterministic)
+    before = runner.grid(before)
     startup_s = time.time() - t0  # compiling (or loading from the cache) and the first evaluation
     log(f"programs compiled and the untrained agent evaluated in {startup_s:.1f} s")
     ckpt_dir = os.path.abspath(os.path.join(out_dir, rundir.CHECKPOINTS))
@@ -188,7 +190,8 @@ def _execute(run: RunConfig, out_dir: str, log, runner: Runner, prior: rundir.Pr
     manager.wait_until_finished()
     manager.close()
 
-    after = runner.grid(runner.evaluate(state))
+    state, after = runner.evaluate(state)
+    after = runner.grid(after)
     wall_s = wall_before + time.time() - t0
     summary = results.write_all(layout(run), out_dir, metrics, before, after, wall_s=wall_s, write=lead,
                                 extra={"startup_s": round(startup_s, 2),

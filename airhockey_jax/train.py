@@ -21,7 +21,10 @@ same keys:
   lanes. It gives the fixed schedule's results (same keys per episode and step).
 
 `init` and `run` expose the loop in chunks for checkpointing: running n chunks of k updates
-gives exactly the result of one run of n k updates.
+gives exactly the result of one run of n k updates. `chunk` is the sweep's one program: the
+auto-reset loop either trains (as `run`) or, with `evaluating` set, plays evaluation episodes
+with the weights fixed (as `episode` does, from the same keys), so the step is traced and
+compiled once for both.
 """
 
 from __future__ import annotations
@@ -131,6 +134,36 @@ class Decision:
 
 
 @chex.dataclass
+class EvalSteps:
+    """The per-step fields of an evaluation episode that the figures read (Fig. 2a/b)."""
+
+    p_forward: jnp.ndarray  # P(forward) of the policy
+    distance_m: jnp.ndarray  # mallet-puck distance after the step
+    valid: jnp.ndarray  # the step belongs to the episode
+    action: jnp.ndarray
+    success: jnp.ndarray
+
+    @classmethod
+    def of(cls, tr: Transition, d: Decision) -> "EvalSteps":
+        return cls(p_forward=d.p_forward, distance_m=tr.distance_m, valid=tr.valid, action=tr.action, success=tr.success)
+
+
+@chex.dataclass
+class Evaluation:
+    """Evaluation episodes played by `chunk` (fixed weights): their summaries and per-step
+    records, stacked (pairs, trials_per_update[, steps]); pair p's trial j is episode p k + j.
+    A step after its episode ended is not `valid` (the auto-reset loop leaves its fields zero)."""
+
+    summary: Tally
+    steps: EvalSteps
+
+    def episodes(self, n: int) -> tuple:
+        """(summaries, steps) over the first n episodes, episode-major (n[, steps])."""
+        flat = lambda x: x.reshape(-1, *x.shape[2:])[:n]
+        return jax.tree.map(flat, self.summary), jax.tree.map(flat, self.steps)
+
+
+@chex.dataclass
 class Trial:
     """The carry of one trial from control step to control step."""
 
@@ -153,6 +186,7 @@ class TrainFns(NamedTuple):
     run: Callable  # (state, condition, n_updates) -> (state, metrics)   [n_updates static]
     train: Callable  # (key, condition) -> (state, metrics)   all cfg.n_updates
     episode: Callable  # (weights, reservoir, condition, key, greedy=False) -> (Tally, RuleState, (Transition, Decision))
+    chunk: Callable  # (state, condition, n_updates, n_eval, eval_key, evaluating) -> (state, metrics, Evaluation)
 
 
 def vary_with(tree, ref):
@@ -248,43 +282,101 @@ def make_train(cfg: TrainConfig) -> TrainFns:
     def run_fixed(state: TrainState, condition: Condition, n_updates: int):
         return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
 
-    def run_auto_reset(state: TrainState, condition: Condition, n_updates: int):
+    def run_auto_reset(state: TrainState, condition: Condition, n_updates: int, n_eval: int = 0, eval_key=None,
+                       evaluating=False):
+        """The auto-reset loop. Training: n_updates updates. `evaluating` (a traced bool, the same
+        for every lane): n_eval episodes with the state's weights fixed instead, in pairs of
+        trials_per_update; episode j's trial key is the j-th of `split(eval_key, n_eval)`, as in
+        `episode`, and its per-step records are kept (`Evaluation`); the state is returned as given."""
         k = ocfg.trials_per_update
+        n_pairs = -(-n_eval // k)
         start_trials = jax.vmap(trial_start, (0, None, None, None))
+        eval_keys = jax.random.split(eval_key, n_eval) if n_eval else None
 
-        def new_pair(st):
+        def new_pair(st, p):
+            """Pair p's trials: its update's trial keys, or when evaluating episodes p k .. p k + k - 1."""
             key, keys = trial_keys(st)
+            if n_eval:
+                picked = eval_keys[jnp.minimum(p * k + jnp.arange(k), n_eval - 1)]  # an odd n_eval repeats the last
+                keys, key = tree_where(evaluating, picked, keys), tree_where(evaluating, st.key, key)
             trials, k_steps = start_trials(keys, condition, st.weights, st.reservoir)
             return Pair(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
 
-        zeros = lambda dt: jnp.zeros((n_updates, k), dt)
-        metrics0 = Tally(success=zeros(bool), ret=zeros(jnp.float32), length=zeros(jnp.int32), nan_step=zeros(jnp.int32),
-                         p_forward_sum=zeros(jnp.float32))
+        zeros = lambda shape, dt: jnp.zeros(shape, dt)
+        tallies = lambda n: Tally(success=zeros((n, k), bool), ret=zeros((n, k), jnp.float32),
+                                  length=zeros((n, k), jnp.int32), nan_step=zeros((n, k), jnp.int32),
+                                  p_forward_sum=zeros((n, k), jnp.float32))
+        steps = (n_pairs, k, n_steps)
+        evaluation0 = Evaluation(summary=tallies(n_pairs), steps=EvalSteps(
+            p_forward=zeros(steps, jnp.float32), distance_m=zeros(steps, jnp.float32), valid=zeros(steps, bool),
+            action=zeros(steps, jnp.int32), success=zeros(steps, bool)))
+
+        def record(ev: Evaluation, p, t, out, tally, both):
+            """The evaluation's step t of pair p, and its summaries once both trials ended."""
+            put = lambda buf, v: buf.at[p, :, t].set(v)
+            ev = ev.replace(steps=jax.tree.map(put, ev.steps, EvalSteps.of(*out)))
+            done = jax.tree.map(lambda m, v: m.at[p].set(v), ev.summary, tally)
+            return ev.replace(summary=tree_where(both, done, ev.summary))
 
         def body(carry):
-            st, pair, metrics, i = carry
-            trials, _ = jax.vmap(lambda c, t, k: loop_body(k, st.weights, st.reservoir, condition)(c, t))(
+            st, pair, metrics, ev, i = carry
+            trials, out = jax.vmap(lambda c, t, k: loop_body(k, st.weights, st.reservoir, condition)(c, t))(
                 pair.trials, pair.t, pair.k_steps)
-            pair = pair.replace(trials=trials, t=pair.t + 1)
             both = trials.episode.ended.all()
-            # the update and the next pair are computed every step and kept only where both ended
             tally = trials.learner.tally
+            if n_eval:  # the predicate is a lane-invariant argument, so this stays a branch under vmap
+                ev = jax.lax.cond(evaluating, record, lambda ev, *_: ev, ev, i, pair.t[0], out, tally, both)
+            pair = pair.replace(trials=trials, t=pair.t + 1)
+            # the update and the next pair are computed every step and kept only where both ended
             st2 = apply_grads(st, trials.learner.rule, tally.ret, pair.key, condition.rule)
             metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, tally)
-            st = tree_where(both, st2, st)
-            return st, tree_where(both, new_pair(st2), pair), tree_where(both, metrics2, metrics), i + both.astype(jnp.int32)
+            learned = both & jnp.logical_not(evaluating)
+            st = tree_where(learned, st2, st)
+            return (st, tree_where(both, new_pair(st, i + 1), pair), tree_where(learned, metrics2, metrics), ev,
+                    i + both.astype(jnp.int32))
 
-        carry = vary_with((state, new_pair(state), metrics0, jnp.zeros((), jnp.int32)),
+        last = jnp.where(evaluating, n_pairs, n_updates)
+        carry = vary_with((state, new_pair(state, 0), tallies(n_updates), evaluation0, jnp.zeros((), jnp.int32)),
                           jax.random.key_data(state.key)[0])
-        state, _, metrics, _ = jax.lax.while_loop(lambda c: c[3] < n_updates, body, carry)
-        return state, metrics
+        state, _, metrics, ev, _ = jax.lax.while_loop(lambda c: c[4] < last, body, carry)
+        return state, metrics, ev
 
     def run(state: TrainState, condition: Condition, n_updates: int):
         """n_updates updates; metrics arrays are (n_updates, trials_per_update), by `Tally` field."""
-        state, metrics = (run_auto_reset if cfg.auto_reset else run_fixed)(state, condition, n_updates)
+        if cfg.auto_reset:
+            state, metrics, _ = run_auto_reset(state, condition, n_updates)
+        else:
+            state, metrics = run_fixed(state, condition, n_updates)
         return state, dict(metrics.items())
+
+    def chunk(state: TrainState, condition: Condition, n_updates: int, n_eval: int, eval_key, evaluating):
+        """One program for training and evaluation (n_updates, n_eval static; `evaluating` traced):
+        training, (state after n_updates updates, metrics as `run`'s, an `Evaluation` of zeros);
+        evaluating, (the state as given, zero metrics, n_eval episodes' `Evaluation`). The
+        auto-reset loop shares its step between the two; the fixed schedule branches (`lax.cond`)
+        between `run` and `episode`s, so there the step compiles twice."""
+        if cfg.auto_reset:
+            state, metrics, ev = run_auto_reset(state, condition, n_updates, n_eval, eval_key, evaluating)
+            return state, dict(metrics.items()), ev
+
+        def trained(state):
+            state, metrics = run(state, condition, n_updates)
+            zero = jax.tree.map(jnp.zeros_like, jax.eval_shape(evaluated, state)[2])
+            return state, metrics, zero
+
+        def evaluated(state):
+            keys = jax.random.split(eval_key, n_eval)
+            pad = jnp.minimum(jnp.arange(-(-n_eval // ocfg.trials_per_update) * ocfg.trials_per_update), n_eval - 1)
+            summ, _, (tr, d) = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition,
+                                                                        keys[pad])
+            pairs = lambda x: x.reshape(-1, ocfg.trials_per_update, *x.shape[1:])
+            ev = Evaluation(summary=jax.tree.map(pairs, summ), steps=jax.tree.map(pairs, EvalSteps.of(tr, d)))
+            zero = jax.tree.map(jnp.zeros_like, jax.eval_shape(lambda s: run(s, condition, n_updates), state)[1])
+            return state, zero, ev
+
+        return jax.lax.cond(evaluating, evaluated, trained, state)
 
     def train(key, condition: Condition):
         return run(init(key, condition), condition, cfg.n_updates)
 
-    return TrainFns(init=init, run=run, train=train, episode=episode)
+    return TrainFns(init=init, run=run, train=train, episode=episode, chunk=chunk)

@@ -74,6 +74,39 @@ def test_auto_reset_gives_the_fixed_schedule_results():
     np.testing.assert_array_equal(np.asarray(sa.updates_done), [3, 3])
 
 
+@pytest.mark.parametrize("auto_reset", [True, False])
+def test_the_chunks_evaluation_plays_the_episodes_of_episode(auto_reset):
+    """The sweep's one program in its evaluation mode: an odd number of episodes of trials that
+    end at different steps, with trained weights, gives `episode`'s summaries and valid steps
+    (through `evaluate_agents`) and leaves the state as it was, so training goes on as without it."""
+    away = ConditionConfig(name="away", x_m=1.0, y_m=0.0, speed_min_mps=0.8, speed_max_mps=2.0, heading_deg=0.0)
+    run = dataclasses.replace(tiny_run(conditions=(away, LATERAL), eval_episodes=3), auto_reset=auto_reset)
+    r = Runner(run)
+    trained, _ = r.run_chunk(r.init(r.keys, r.conditions), r.conditions)
+    kept = jax.tree.map(jnp.copy, trained)  # the evaluation donates its state
+    state, (summ, steps) = r.evaluate(trained)
+    ref, ref_steps = r.evaluate_agents(state.weights, state.reservoir, r.conditions, r.eval_key)
+    data = lambda x: jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x
+    assert jax.tree.all(jax.tree.map(lambda a, b: np.array_equal(data(a), data(b)), kept, state))
+    lengths = np.asarray(ref["length"])
+    assert lengths.shape == (4, 3) and (lengths != lengths[:, :1]).any(), "episodes must end at different steps"
+    for k in ("success", "length", "nan_step"):
+        np.testing.assert_array_equal(np.asarray(summ[k]), np.asarray(ref[k]), err_msg=k)
+    for k in ("ret", "p_forward_sum"):
+        np.testing.assert_allclose(np.asarray(summ[k]), np.asarray(ref[k]), rtol=1e-5, atol=1e-5, err_msg=k)
+    valid = np.asarray(ref_steps["valid"])
+    np.testing.assert_array_equal(np.asarray(steps["valid"]), valid)
+    for k in ("action", "success"):
+        np.testing.assert_array_equal(np.asarray(steps[k])[valid], np.asarray(ref_steps[k])[valid], err_msg=k)
+    for k in ("p_forward", "distance_m"):
+        np.testing.assert_allclose(np.asarray(steps[k])[valid], np.asarray(ref_steps[k])[valid], atol=1e-6, err_msg=k)
+    # the next chunk from the evaluated state is the one from the state before it
+    after, m = r.run_chunk(state, r.conditions)
+    again, m2 = r.run_chunk(kept, r.conditions)
+    np.testing.assert_array_equal(np.asarray(after.weights), np.asarray(again.weights))
+    assert all(np.array_equal(np.asarray(m[k]), np.asarray(m2[k])) for k in m)
+
+
 def test_vmapped_trainer_equals_separate_runs(tiny):
     run, fns, conds = tiny
     cond = _cond(conds, 1)
@@ -98,14 +131,14 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
     # the sweep's programs that XLA compiles, by name: the first execution compiles all three,
     # the second and third reuse them (the restored state has the fresh state's types and layout)
     compiled = []  # (program name, compile seconds)
-    programs = lambda: sorted(p for p in ("init_lane", "train_chunk", "evaluate_keyed")
+    programs = lambda: sorted(p for p in ("init_lane", "train_chunk", "evaluate")
                               if any(p in f for f, _ in compiled))
     listener = lambda event, secs, fun_name="", **kw: compiled.append((fun_name, secs)) if event == BACKEND_COMPILE else None
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
         a = tmp_path / "a"
         summary_a = execute(run, str(a), log=lambda s: None, runner=runner)
-        assert programs() == ["evaluate_keyed", "init_lane", "train_chunk"]
+        assert programs() == ["init_lane", "train_chunk"]  # the evaluation is a mode of the chunk's program
         # once each: the chunk compiled from the state's shapes is the program its first call runs
         assert all(sum(p in f for f, _ in compiled) == 1 for p in programs())
         # the startup time it reports covers the compiles, which all finish before the first chunk
@@ -145,17 +178,17 @@ def test_resume_after_interruption_equals_uninterrupted(tmp_path):
 def test_runs_differing_only_in_values_share_their_programs():
     """JAX's persistent compilation cache (`compilation_cache_dir`) keys on the lowered program:
     two runs that differ in seed and in condition and readout values must lower the sweep's
-    programs (init, training chunk, evaluation) to the same text, so the second loads them."""
+    programs (init; the chunk that trains and evaluates) to the same text, so the second loads them."""
     def lowered(run):
         r = Runner(run)
         state = r.init(r.keys, r.conditions)
-        return [r.init.lower(r.keys, r.conditions).as_text(), r.run_chunk.lower(state, r.conditions).as_text(),
-                r.evaluate_keyed.lower(state, r.conditions, r.eval_key).as_text()]
+        return [r.init.lower(r.keys, r.conditions).as_text(),
+                r.chunk.lower(state, r.conditions, r.eval_key, r.training).as_text()]
 
     other = (ConditionConfig(name="other", x_m=0.9, y_m=0.2, speed_min_mps=0.5, speed_max_mps=0.8,
                              readout=ReadoutOverrides(learning_rate=3e-4)), LATERAL)
     a, b = lowered(tiny_run()), lowered(tiny_run(seed=7, conditions=other))
-    assert [x == y for x, y in zip(a, b)] == [True, True, True]
+    assert [x == y for x, y in zip(a, b)] == [True, True]
 
 
 def test_report_of_a_subset_reproduces_the_runs_own_results(tmp_path):

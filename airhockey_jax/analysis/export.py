@@ -8,8 +8,9 @@ The agent file (`.npz`, arrays only, no pickles) holds everything one agent's de
 on: the run's config (JSON), the condition's name and parameters (puck start distribution,
 encoder ranges, learning rule), the lane's reservoir (input synapses and per-neuron mismatch),
 its readout weights, the run's evaluation key and the run's own evaluation of that lane.
-`load` rebuilds the agent; `evaluate` replays the run's evaluation episodes of that lane with
-the sweep's evaluation program, so a loaded agent reproduces them exactly (same machine).
+`load` rebuilds the agent; `evaluate` replays the run's evaluation episodes of that lane (the
+runner's `evaluate_agents`: the sweep's episodes from its keys), so a loaded agent reproduces
+them exactly (same machine).
 `condition`/`seed` default to the run's first.
 
 `to_nir` writes the network in NIR (the neuromorphic intermediate representation,
@@ -85,7 +86,7 @@ def export_agent(run_dir: str, out: str | None = None, condition: str | None = N
     lane, name, seed = lane_of(run, condition, seed)  # before anything loads or compiles
     run, runner, _, state, _ = load_run(run_dir, compilation_cache, run)
     pick = lambda tree: jax.tree.map(lambda x: x[lane], tree)
-    summ, _ = runner.evaluate(state)
+    state, (summ, _) = runner.evaluate(state)
     arrays = {"format": np.array(FORMAT), "config_json": np.array(json.dumps(to_dict(run))),
               "condition_name": np.array(name), "seed_index": np.array(seed, np.int64),
               "eval_key": np.asarray(jax.random.key_data(runner.eval_key)), "weights": np.asarray(pick(state.weights))}
@@ -131,7 +132,7 @@ def load(path: str) -> ExportedAgent:
 
 
 def evaluate(agent: ExportedAgent):
-    """The run's evaluation episodes of this agent, with the sweep's evaluation program (one lane):
+    """The run's evaluation episodes of this agent, replayed by `Runner.evaluate_agents` (one lane):
     (summary {success, ret, length} per episode, per-step trajectory (episodes, steps, ...):
     obs, qpos_arm, pi, p_forward, action, filtered, reward, valid, ...), host arrays."""
     from airhockey_jax.running.runner import Runner

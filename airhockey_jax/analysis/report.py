@@ -123,7 +123,7 @@ def report(run_dir: str, names: list, out_dir: str, name: str, wall_s=None, prof
     lane_pick = lambda tree: jax.tree.map(lambda x: x[lanes], tree)
     conds = lane_pick(runner.conditions)
     # only these lanes, with the run's own evaluation keys
-    before, after = (runner.grid(runner.evaluate_lanes(lane_pick(st), conds), len(idx)) for st in (fresh, state))
+    before, after = (runner.grid(runner.evaluate_lanes(lane_pick(st), conds)[1], len(idx)) for st in (fresh, state))
     rules = {n: to_dict(readout_of(run.agent.readout, run.conditions[c])) for c, n in zip(idx, names)}
     extra = {"run_dir": os.path.normpath(run_dir), "variant": variant, "readout": rules}
     summary = results.write_all(layout(sub_run), out_dir, pick(metrics), before, after, wall_s=wall_s, gzip_episodes=True,

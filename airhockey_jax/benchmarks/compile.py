@@ -56,8 +56,7 @@ def bench_compile(run) -> tuple[list, dict]:
     build_s = time.perf_counter() - t0
     shapes = jax.eval_shape(runner.init, runner.keys, runner.conditions)
     rows = [_stages("init_lane", runner.init, runner.keys, runner.conditions),
-            _stages("train_chunk", runner.run_chunk, shapes, runner.conditions),
-            _stages("evaluate_keyed", runner.evaluate_keyed, shapes, runner.conditions, runner.eval_key)]
+            _stages("train_chunk", runner.chunk, shapes, runner.conditions, runner.eval_key, runner.training)]
     pieces = {"build_s": build_s, **piece_sizes(runner)}
     return rows, pieces
 

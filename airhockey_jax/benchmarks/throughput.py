@@ -78,16 +78,17 @@ def bench_agent(lanes: int, n_updates: int, n_neurons: int, overrides=()):
     runner = Runner(bench_run(lanes, n_updates, n_neurons, overrides))
     state, conds = runner.init(runner.keys, runner.conditions), runner.conditions
     t0 = time.perf_counter()
-    lowered = runner.run_chunk.lower(state, conds)  # tracing and lowering (JAX 0.11.2 compiles Pallas Triton kernels in compile())
+    mode = (runner.eval_key, runner.training)
+    lowered = runner.chunk.lower(state, conds, *mode)  # tracing and lowering (JAX 0.11.2 compiles Pallas Triton kernels in compile())
     lower_s = time.perf_counter() - t0
     f = lowered.compile()
     compile_s = time.perf_counter() - t0  # lowering and XLA's compile together
     t0 = time.perf_counter()
-    state, _ = f(state, conds)  # the first call also loads (Warp backend: compiles) the physics kernels
+    state, _, _ = f(state, conds, *mode)  # the first call also loads (Warp backend: compiles) the physics kernels
     jax.block_until_ready(state)
     first_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    state, m = f(state, conds)
+    state, m, _ = f(state, conds, *mode)
     jax.block_until_ready(m)
     dt = time.perf_counter() - t0
     steps = int(np.asarray(jax.device_get(m["length"])).sum())  # control steps of the episodes (not padding)

@@ -18,22 +18,7 @@ from jax.sharding import PartitionSpec as P
 
 from airhockey_jax.config import ConfigError, RunConfig, TrainConfig
 from airhockey_jax.task.env import Transition
-from airhockey_jax.train import Decision, TrainFns, conditions_pytree, make_train
-
-
-@chex.dataclass
-class EvalSteps:
-    """The per-step fields of an evaluation episode that the figures read (Fig. 2a/b)."""
-
-    p_forward: jnp.ndarray  # P(forward) of the policy
-    distance_m: jnp.ndarray  # mallet-puck distance after the step
-    valid: jnp.ndarray  # the step belongs to the episode
-    action: jnp.ndarray
-    success: jnp.ndarray
-
-    @classmethod
-    def of(cls, tr: Transition, d: Decision) -> "EvalSteps":
-        return cls(p_forward=d.p_forward, distance_m=tr.distance_m, valid=tr.valid, action=tr.action, success=tr.success)
+from airhockey_jax.train import Decision, EvalSteps, TrainFns, conditions_pytree, make_train
 
 
 @chex.dataclass
@@ -70,8 +55,7 @@ class Programs(NamedTuple):
     fns: TrainFns
     lanes: NamedSharding  # the lane axis over the devices' 1-D mesh
     init: Callable  # (key data (L, ...), conditions) -> TrainState (L lanes)
-    run_chunk: Callable  # (state, conditions) -> (state, per-episode metrics); donates the state
-    evaluate_keyed: Callable  # (state, conditions, key) -> (episode summaries, EvalSteps)
+    chunk: Callable  # (state, conditions, key, evaluating) -> (state, metrics, Evaluation); donates the state
     evaluate_agents: Callable  # (weights, reservoir, conditions, key) -> (summaries, ReplaySteps)
     weights_finite: Callable  # state -> (L,) bool
 
@@ -115,42 +99,37 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
     def init_lane(key_data, cond):
         return fns.init(jax.random.wrap_key_data(key_data), cond)
 
-    def train_chunk(state, cond):
-        return fns.run(state, cond, updates_per_chunk)
+    # training and evaluation are the two modes of one program (`TrainFns.chunk`): the control
+    # step is traced, batched and compiled once
+    def train_chunk(state, cond, key, evaluating):
+        return fns.chunk(state, cond, updates_per_chunk, eval_episodes, key, evaluating)
 
     # several devices: a shard_map, so each device runs the loop over its own lanes with no
     # collective inside it (the lanes are independent; under plain jit the auto-reset
     # while_loop's predicate and its per-lane metric writes would be cross-device operations
     # at every control step). One device: the plain vmapped program.
-    chunk = jax.vmap(train_chunk)
+    chunk = jax.vmap(train_chunk, (0, 0, None, None))
     if len(devices) > 1:
-        chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P("lanes"), P("lanes")), out_specs=P("lanes"), check_vma=False)
+        chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P("lanes"), P("lanes"), P(), P()), out_specs=P("lanes"),
+                              check_vma=False)
 
-    def evaluate(weights, reservoir, cond, key, record):
-        """Every lane's `eval_episodes` episodes from the same keys, as one vmap over lanes x
-        episodes (each lane's agent repeated per episode): a single batching level traces in
-        about 40 % of the time of a vmap over episodes inside a vmap over lanes, with the same
-        episodes (P(forward) may differ in its last bit: the lanes share the vectorised loops
-        differently)."""
+    def evaluate_agents(weights, reservoir, cond, key):
+        """Lanes given as (weights, reservoir, condition): their `eval_episodes` episodes by `episode`,
+        with every per-step field a replay draws (`ReplaySteps`); the same episodes as the chunk's
+        evaluation. One vmap over lanes x episodes (each lane's agent repeated per episode): a
+        single batching level traces in about 40 % of the time of nested vmaps."""
         n = weights.shape[0]
         keys = jnp.tile(jax.random.split(key, eval_episodes), (n,))
         rep = lambda tree: jax.tree.map(lambda x: jnp.repeat(x, eval_episodes, axis=0), tree)
         summ, _, (tr, d) = jax.vmap(fns.episode)(rep(weights), rep(reservoir), rep(cond), keys)
-        return jax.tree.map(lambda x: x.reshape(n, eval_episodes, *x.shape[1:]), (summ, record.of(tr, d)))
-
-    def evaluate_keyed(state, cond, key):
-        return evaluate(state.weights, state.reservoir, cond, key, EvalSteps)
-
-    # lanes given as (weights, reservoir, condition), with every per-step field a replay draws
-    def evaluate_agents(weights, reservoir, cond, key):
-        return evaluate(weights, reservoir, cond, key, ReplaySteps)
+        return jax.tree.map(lambda x: x.reshape(n, eval_episodes, *x.shape[1:]), (summ, ReplaySteps.of(tr, d)))
 
     def weights_finite(state):
         return jnp.isfinite(state.weights).all(axis=(-2, -1))
 
     # the state is placed as the chunk returns it, so the second chunk reuses the first's program
     return Programs(fns=fns, lanes=lanes, init=jit(jax.vmap(init_lane), out_shardings=lanes),
-                    run_chunk=jit(chunk, donate_argnums=0), evaluate_keyed=jit(evaluate_keyed),
+                    chunk=jit(chunk, donate_argnums=0),
                     evaluate_agents=jit(evaluate_agents), weights_finite=jit(weights_finite))
 
 
@@ -181,14 +160,29 @@ class Runner:
         conds = conditions_pytree(run)
         self.conditions = place(jax.tree.map(lambda x: jnp.repeat(x, S, axis=0), conds))
         self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
-        self.fns, self.init, self.run_chunk = programs.fns, programs.init, programs.run_chunk
-        self.evaluate_keyed, self.evaluate_agents = programs.evaluate_keyed, programs.evaluate_agents
+        self.fns, self.init, self.chunk = programs.fns, programs.init, programs.chunk
+        self.evaluate_agents = programs.evaluate_agents
         self.weights_finite = programs.weights_finite
         # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
         # key is an argument, not a constant, so runs that differ only in seed share the program
         self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-        self.evaluate_lanes = lambda st, cond: self.evaluate_keyed(st, cond, self.eval_key)
-        self.evaluate = lambda st: self.evaluate_lanes(st, self.conditions)
+        self.training, self.evaluating = jnp.asarray(False), jnp.asarray(True)
+
+    def run_chunk(self, state, conditions):
+        """One training chunk: (state, per-episode metrics (L, updates, trials)); donates `state`."""
+        state, metrics, _ = self.chunk(state, conditions, self.eval_key, self.training)
+        return state, metrics
+
+    def evaluate_lanes(self, state, conditions):
+        """The lanes' `eval_episodes` episodes with their weights fixed, by the chunk's program:
+        (state, (summaries, EvalSteps)) with (L, episodes[, steps]) leaves; donates `state` and
+        returns it unchanged."""
+        state, _, ev = self.chunk(state, conditions, self.eval_key, self.evaluating)
+        return state, jax.vmap(lambda e: e.episodes(self.run.eval_episodes))(ev)
+
+    def evaluate(self, state):
+        """`evaluate_lanes` on all of the run's lanes."""
+        return self.evaluate_lanes(state, self.conditions)
 
     def grid(self, tree, n_conditions=None):
         """Host copy with the lane axis split into (condition, seed); `n_conditions` for a subset
