@@ -312,11 +312,12 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             action=zeros(steps, jnp.int32), success=zeros(steps, bool)))
 
         def record(ev: Evaluation, p, t, out, tally, both):
-            """The evaluation's step t of pair p, and its summaries once both trials ended."""
-            put = lambda buf, v: buf.at[p, :, t].set(v)
+            """The evaluation's step t of pair p, and its summaries once both trials ended; a pair
+            p out of range (n_pairs: training) writes nothing."""
+            put = lambda buf, v: buf.at[p, :, t].set(v, mode="drop")
             ev = ev.replace(steps=jax.tree.map(put, ev.steps, EvalSteps.of(*out)))
-            done = jax.tree.map(lambda m, v: m.at[p].set(v), ev.summary, tally)
-            return ev.replace(summary=tree_where(both, done, ev.summary))
+            row = jnp.where(both, p, n_pairs)
+            return ev.replace(summary=jax.tree.map(lambda m, v: m.at[row].set(v, mode="drop"), ev.summary, tally))
 
         def body(carry):
             st, pair, metrics, ev, i = carry
@@ -324,8 +325,8 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                 pair.trials, pair.t, pair.k_steps)
             both = trials.episode.ended.all()
             tally = trials.learner.tally
-            if n_eval:  # the predicate is a lane-invariant argument, so this stays a branch under vmap
-                ev = jax.lax.cond(evaluating, record, lambda ev, *_: ev, ev, i, pair.t[0], out, tally, both)
+            if n_eval:
+                ev = record(ev, jnp.where(evaluating, i, n_pairs), pair.t[0], out, tally, both)
             pair = pair.replace(trials=trials, t=pair.t + 1)
             # the update and the next pair are computed every step and kept only where both ended
             st2 = apply_grads(st, trials.learner.rule, tally.ret, pair.key, condition.rule)
