@@ -302,14 +302,13 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             trials, k_steps = start_trials(keys, condition, st.weights, st.reservoir)
             return Pair(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
 
-        zeros = lambda shape, dt: jnp.zeros(shape, dt)
-        tallies = lambda n: Tally(success=zeros((n, k), bool), ret=zeros((n, k), jnp.float32),
-                                  length=zeros((n, k), jnp.int32), nan_step=zeros((n, k), jnp.int32),
-                                  p_forward_sum=zeros((n, k), jnp.float32))
+        tallies = lambda n: Tally(success=jnp.zeros((n, k), bool), ret=jnp.zeros((n, k), jnp.float32),
+                                  length=jnp.zeros((n, k), jnp.int32), nan_step=jnp.zeros((n, k), jnp.int32),
+                                  p_forward_sum=jnp.zeros((n, k), jnp.float32))
         steps = (n_pairs, k, n_steps)
         evaluation0 = Evaluation(summary=tallies(n_pairs), steps=EvalSteps(
-            p_forward=zeros(steps, jnp.float32), distance_m=zeros(steps, jnp.float32), valid=zeros(steps, bool),
-            action=zeros(steps, jnp.int32), success=zeros(steps, bool)))
+            p_forward=jnp.zeros(steps, jnp.float32), distance_m=jnp.zeros(steps, jnp.float32),
+            valid=jnp.zeros(steps, bool), action=jnp.zeros(steps, jnp.int32), success=jnp.zeros(steps, bool)))
 
         def record(ev: Evaluation, p, t, out, tally, both):
             """The evaluation's step t of pair p, and its summaries once both trials ended; a pair

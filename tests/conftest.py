@@ -1,7 +1,10 @@
 import os
 
-# the tests' programs compile as the sweep's do on the CPU (`RunConfig.xla_cpu_fusion_emitters`)
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false --xla_cpu_use_fusion_emitters=false")
+# the tests' programs compile as the sweep's do on the CPU (`RunConfig.xla_cpu_fusion_emitters`),
+# but at LLVM's optimisation level 1: the suite is mostly compiling, which that shortens by about
+# a fifth; the tests check what the programs compute, and every form a test compares is compiled alike
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false --xla_cpu_use_fusion_emitters=false "
+                      "--xla_backend_optimization_level=1")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import dataclasses
