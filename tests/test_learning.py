@@ -2,7 +2,6 @@
 reservoir and for the two reservoir baselines of the same readout and rule."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 from tiny import _cond
@@ -34,16 +33,18 @@ def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_ep
                       primitives=PrimitiveConfig(home_duration_s=0.7, forward_duration_s=0.7)),
         agent=AgentConfig(reservoir=reservoir, readout=ReadoutConfig(learning_rate=learning_rate, init_std=0.0)),
     )
-    fns = make_train(run.train_config())
+    cfg = run.train_config()
+    fns = make_train(cfg)
     cond = _cond(conditions_pytree(run), 0)
     keys = jax.random.split(jax.random.key(42), run.n_seeds)
     init = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
-    final, metrics = jax.jit(jax.vmap(fns.train, (0, None)))(keys, cond)
-    eval_keys = jnp.tile(jax.random.split(jax.random.key(7), 16), (run.n_seeds,))
-    rep = lambda x: jnp.repeat(x, 16, axis=0)  # each seed's agent once per evaluation episode: one vmap level
-    ep = lambda st: jax.vmap(fns.episode, (0, 0, None, 0))(rep(st.weights), jax.tree.map(rep, st.reservoir), cond, eval_keys)[0]
-    evaluate = jax.jit(ep)  # one program for both states
-    before, after = jax.device_get(evaluate(init)), jax.device_get(evaluate(final))
+    # training and the evaluation (16 episodes, the same keys for every seed) are one program
+    chunk = jax.jit(jax.vmap(lambda st, evaluating: fns.chunk(st, cond, cfg.n_updates, 16, jax.random.key(7), evaluating),
+                             (0, None)))
+    evaluate = lambda st: jax.device_get(chunk(st, True)[2].summary)
+    before = evaluate(init)
+    final, metrics, _ = chunk(init, False)
+    after = evaluate(final)
     assert after["success"].mean() >= 0.9
     assert after["success"].mean() >= before["success"].mean() + 0.25
     assert after["length"].mean() <= 0.8 * before["length"].mean()
