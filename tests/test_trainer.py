@@ -128,8 +128,9 @@ class _Interrupt(Exception):
 def test_resume_after_interruption_equals_uninterrupted(tmp_path):
     run = _with_baseline(tiny_run())  # the baseline is learned state: it must be checkpointed too
     runner = Runner(run)  # compiled once, shared by the three executions
-    # the sweep's programs that XLA compiles, by name: the first execution compiles all three,
-    # the second and third reuse them (the restored state has the fresh state's types and layout)
+    # the sweep's programs that XLA compiles, by name (no evaluation program of its own): the first
+    # execution compiles both, the second and third reuse them (the restored state has the fresh
+    # state's types and layout)
     compiled = []  # (program name, compile seconds)
     programs = lambda: sorted(p for p in ("init_lane", "train_chunk", "evaluate")
                               if any(p in f for f, _ in compiled))
