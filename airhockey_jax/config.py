@@ -291,8 +291,8 @@ class ReservoirConfig:
     scan_unroll: int = 20  # time steps per loop iteration of window_form=scan (speed only, same result)
     # the window's time loop (speed only, the same numbers): "scan" (lax.scan, scan_unroll steps
     # an iteration), "fused" (the steps written out, all of the window's outputs from one XLA
-    # kernel: reservoir.fused_steps) or "auto" (fused on the CPU, where it is faster, else scan;
-    # run_window chooses, so a run's recorded config keeps "auto")
+    # kernel: reservoir.fused_steps) or "auto" (fused on every platform: faster on the CPU and on a
+    # GPU, experiments/benchmarks/README.md; run_window chooses, so a run's recorded config keeps "auto")
     window_form: str = "auto"
     # the window's input currents tau_syn sum_j w_ij S_j (reservoir.input_current): "weights"
     # (the float32 spikes x weights product: each neuron's sum rounded synapse by synapse, in the
@@ -316,10 +316,10 @@ class ReservoirConfig:
     model: str = "adex"
 
     def resolve(self, platform: str) -> "ReservoirConfig":
-        """The config with its "auto" forms chosen for a JAX platform: on the CPU the fused window
-        and the multiplicities' product, else the scan and the weights' product."""
+        """The config with its "auto" forms chosen for a JAX platform: the fused window on every
+        platform; the multiplicities' product on the CPU, else the weights' product."""
         cpu = platform == "cpu"
-        form = ("fused" if cpu else "scan") if self.window_form == "auto" else self.window_form
+        form = "fused" if self.window_form == "auto" else self.window_form
         product = ("multiplicities" if cpu else "weights") if self.input_product == "auto" else self.input_product
         return dataclasses.replace(self, window_form=form, input_product=product)
 

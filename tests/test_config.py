@@ -90,7 +90,7 @@ def test_hydra_defaults_are_the_dataclasses():
 
 def test_reservoir_window_form_chosen_by_platform():
     auto = ReservoirConfig()
-    assert (auto.resolve("cpu").window_form, auto.resolve("gpu").window_form) == ("fused", "scan")
+    assert (auto.resolve("cpu").window_form, auto.resolve("gpu").window_form) == ("fused", "fused")
     explicit = dataclasses.replace(auto, window_form="scan", input_product="weights")
     assert explicit.resolve("cpu") == explicit
     with pytest.raises(ConfigError, match="window_form"):

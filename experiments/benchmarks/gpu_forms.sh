@@ -1,0 +1,35 @@
+#!/bin/bash
+# Where a GPU lane-step's time goes and what each form costs, in one command (repository root):
+#   bash experiments/benchmarks/gpu_forms.sh [OUT_DIR]        (default: outputs/gpu_forms)
+# 1. the physics control step alone in each `env.planar_kernel` form at LANES (default 8192) lanes:
+#    compile and run time (gpu_forms.py physics);
+# 2. the agent's decision alone in each window form and input product at LANES and 2 x LANES;
+# 3. the window's scan and fused forms over 10 chained decisions at 1024 lanes (max |diff|);
+# 4. `benchmarks agent` at 1024 and LANES lanes, window scan then fused, side by side;
+# 5. one training chunk at LANES lanes traced, its GPU time summed by kernel (profile.txt).
+# STEP_TIMEOUT_S (default: none) caps each step. Everything lands in OUT_DIR and is printed.
+set -u
+out=${1:-outputs/gpu_forms}
+L=${LANES:-8192}
+mkdir -p "$out"
+cap=()
+[ -n "${STEP_TIMEOUT_S:-}" ] && cap=(timeout "$STEP_TIMEOUT_S")
+export PYTHONUNBUFFERED=1
+g() { "${cap[@]}" python experiments/benchmarks/gpu_forms.py "$@" 2>&1 | grep "^{" || echo "{\"failed\": \"$*\"}"; }
+{
+  date -u
+  command -v nvidia-smi >/dev/null && nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+  git rev-parse --short HEAD 2>/dev/null || true
+  for form in control_step substep xla_grouped xla; do g physics $form "$L"; done
+  for lanes in "$L" $((2 * L)); do
+    for v in "scan weights" "fused weights" "scan multiplicities" "fused multiplicities"; do g agent $v "$lanes"; done
+  done
+  g window-check 1024
+  for lanes in 1024 "$L"; do for wf in scan fused; do
+    echo "window_form=$wf $("${cap[@]}" python -m airhockey_jax.benchmarks agent --lanes "$lanes" --updates 2 --no-baselines \
+      --set agent.reservoir.window_form=$wf 2>&1 | grep "^{")"
+  done; done
+  g profile "$L" "$out/trace"
+} 2>&1 | tee "$out/summary.txt"
+trace=$(find "$out/trace" -name perfetto_trace.json.gz | head -1)
+[ -n "$trace" ] && python experiments/benchmarks/gpu_forms.py summarise "$trace" 40 > "$out/profile.txt" && head -60 "$out/profile.txt"
