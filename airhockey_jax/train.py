@@ -286,13 +286,15 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         return state.replace(weights=weights, opt_state=opt_state, key=key, updates_done=state.updates_done + 1,
                              baseline=baseline)
 
-    def update(state: TrainState, condition: Condition):
+    def update(state: TrainState, condition: Condition, reservoir: res.ReservoirParams):
+        """One update of two trials on `reservoir` (the state's, its input weights formed)."""
         key, keys = trial_keys(state)
-        summary, acc, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition, keys)
+        summary, acc, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, reservoir, condition, keys)
         return apply_grads(state, acc, summary.ret, key, condition.rule), summary
 
     def run_fixed(state: TrainState, condition: Condition, n_updates: int):
-        return jax.lax.scan(lambda s, _: update(s, condition), state, None, length=n_updates)
+        reservoir = res.formed(state.reservoir)  # once a run: the reservoir does not learn
+        return jax.lax.scan(lambda s, _: update(s, condition, reservoir), state, None, length=n_updates)
 
     def run_auto_reset(state: TrainState, condition: Condition, n_updates: int, n_eval: int = 0, eval_key=None,
                        evaluating=False):
@@ -304,6 +306,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         n_pairs = -(-n_eval // k)
         start_trials = jax.vmap(trial_start, (0, None, None, None))
         eval_keys = jax.random.split(eval_key, n_eval) if n_eval else None
+        reservoir = res.formed(state.reservoir)  # once a chunk: the reservoir does not learn
 
         def new_pair(st, p):
             """Pair p's trials: its update's trial keys, or when evaluating episodes p k .. p k + k - 1."""
@@ -311,7 +314,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             if n_eval:
                 picked = eval_keys[jnp.minimum(p * k + jnp.arange(k), n_eval - 1)]  # an odd n_eval repeats the last
                 keys, key = tree_where(evaluating, picked, keys), tree_where(evaluating, st.key, key)
-            trials, k_steps = start_trials(keys, condition, st.weights, st.reservoir)
+            trials, k_steps = start_trials(keys, condition, st.weights, reservoir)
             return Pair(trials=trials, k_steps=k_steps, key=key, t=jnp.zeros(k, jnp.int32))
 
         def record(ev: Evaluation, p, t, out, tally, both):
@@ -324,7 +327,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
 
         def body(carry):
             st, pair, metrics, ev, i = carry
-            trials, out = jax.vmap(lambda c, t, k: loop_body(k, st.weights, st.reservoir, condition)(c, t))(
+            trials, out = jax.vmap(lambda c, t, k: loop_body(k, st.weights, reservoir, condition)(c, t))(
                 pair.trials, pair.t, pair.k_steps)
             both = trials.episode.ended.all()
             tally = trials.learner.tally
@@ -370,7 +373,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         def evaluated(state):
             keys = jax.random.split(eval_key, n_eval)
             pad = jnp.minimum(jnp.arange(-(-n_eval // k_trials) * k_trials), n_eval - 1)
-            summ, _, (tr, d) = jax.vmap(episode, (None, None, None, 0))(state.weights, state.reservoir, condition,
+            summ, _, (tr, d) = jax.vmap(episode, (None, None, None, 0))(state.weights, res.formed(state.reservoir), condition,
                                                                         keys[pad])
             pairs = lambda x: x.reshape(-1, k_trials, *x.shape[1:])
             ev = Evaluation(summary=jax.tree.map(pairs, summ), steps=jax.tree.map(pairs, EvalSteps.of(tr, d)))

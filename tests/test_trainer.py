@@ -13,6 +13,7 @@ from airhockey_jax.agent import encoder as enc
 from airhockey_jax.agent import readout as ro
 from airhockey_jax.agent import reservoir as res
 from airhockey_jax.config import (
+    N_OBS,
     REFERENCE_PUCK_DAMPING_NSPM,
     ConditionConfig,
     ConfigError,
@@ -72,6 +73,31 @@ def test_auto_reset_gives_the_fixed_schedule_results():
     np.testing.assert_allclose(np.asarray(sa.weights), np.asarray(sb.weights), rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(np.asarray(sa.baseline), np.asarray(sb.baseline), rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(np.asarray(sa.updates_done), [3, 3])
+
+
+def test_the_chunk_forms_the_input_weights_once_outside_its_step_loop():
+    """Under the weights' product the per-synapse matrix w_ij = m_ij w_i (`reservoir.formed`) is
+    computed once a chunk, before the loop over control steps, not in every window: the
+    chunk's jaxpr holds that product outside its while loop and none inside it."""
+    run = tiny_run()
+    reservoir = dataclasses.replace(run.agent.reservoir, input_product="weights")
+    run = dataclasses.replace(run, agent=dataclasses.replace(run.agent, reservoir=reservoir))
+    fns, cond = make_train(run.train_config()), _cond(conditions_pytree(run), 0)
+    s0 = jax.eval_shape(jax.vmap(fns.init, (0, None)), jax.random.split(jax.random.key(0), 2), cond)
+    jaxpr = jax.make_jaxpr(jax.vmap(lambda s: fns.chunk(s, cond, 1, 1, jax.random.key(1), False)))(s0).jaxpr
+    shape = (reservoir.n_neurons, N_OBS * run.agent.encoder.n_per_variable)
+
+    def products(j, inside=False):  # (inside a while loop?) of every (N, n_inputs) float product
+        found = []
+        for e in j.eqns:
+            if e.primitive.name == "mul" and tuple(e.outvars[0].aval.shape[-2:]) == shape:
+                found.append(inside)
+            for sub in jax.tree.leaves(e.params, is_leaf=lambda x: hasattr(x, "eqns") or hasattr(x, "jaxpr")):
+                if hasattr(sub, "eqns") or hasattr(sub, "jaxpr"):
+                    found += products(getattr(sub, "jaxpr", sub), inside or e.primitive.name == "while")
+        return found
+
+    assert products(jaxpr) == [False]
 
 
 @pytest.mark.parametrize("auto_reset", [True, False])

@@ -50,6 +50,26 @@ class ReservoirParams:
 
 
 @chex.dataclass
+class FormedParams(ReservoirParams):
+    """`ReservoirParams` with the per-synapse DPI jumps w_ij = m_ij w_i formed once (`formed`), for
+    a program that runs many windows on one reservoir (a training chunk): the weights' product
+    (`input_product="weights"`) reads this matrix instead of forming it anew every window. The
+    same numbers: the matrix is the property's, computed once."""
+
+    w_in_formed_pA: jnp.ndarray  # (N, n_inputs)
+
+    @property
+    def w_in_pA(self) -> jnp.ndarray:
+        return self.w_in_formed_pA
+
+
+def formed(params: ReservoirParams) -> FormedParams:
+    """`params` with its input weights w_ij = m_ij w_i formed (`FormedParams`)."""
+    fields = {f: getattr(params, f) for f in ReservoirParams.__dataclass_fields__}
+    return FormedParams(**fields, w_in_formed_pA=ReservoirParams.w_in_pA.fget(params))
+
+
+@chex.dataclass
 class NeuronState:
     i_mem_pA: jnp.ndarray  # (N,)
     i_syn_pA: jnp.ndarray
