@@ -163,7 +163,7 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
     newton = lambda p: p.alpha - p.d0 / p.d1  # the minimum of the point's quadratic model
     # the cost points run in loops with one `point` each in the code (less code to compile for
     # the kernels and the CPU; the same points and values as five written-out evaluations)
-    like = jnp.zeros_like(smag)  # a per-lane zero (a block of lanes in a kernel)
+    like = lane_zero(smag)
     # p0 at step length 0, then lo at its Newton point
     p0, lo = _points_looped(point, 2, lambda k, ps: jnp.where(k == 0, 0.0, newton(ps[0])).astype(dtype), like,
                               pm.grouped)
@@ -228,6 +228,15 @@ def _linesearch(pm, rows, cones, mass, qfrc_smooth, ctx: _Ctx, search, trace) ->
     return dataclasses.replace(ctx, qacc=qacc, Ma=ma, jaref=jaref, cjaref=cjaref)
 
 
+def lane_zero(x):
+    """A zero shaped, typed and batched as the per-lane value `x` (a block of lanes in a kernel):
+    a loop carry that starts from it is batched under `vmap` as the loop's output is, so the
+    loop's body is batched once instead of a second time once its carry turns out batched (a
+    zero of `zeros_like` is the same for every lane). The loops below never read their initial
+    carry."""
+    return jnp.where(True, jnp.zeros((), x.dtype), x)
+
+
 def _as_lanes(p: "_Point", like) -> "_Point":
     """The values of `p` as per-lane arrays shaped and typed like `like` (a loop's carry)."""
     return _Point(*(jnp.broadcast_to(jnp.asarray(v, like.dtype), like.shape) for v in p))
@@ -277,7 +286,7 @@ def _warm_context(args, qacc_smooth, qacc_warmstart) -> _Ctx:
     """MJX's warm start: the context at qacc_smooth, or at qacc_warmstart where that costs
     less (ties: qacc_smooth), as a two-pass `fori_loop` around one `_context` (less code);
     with `PlanarModel.grouped` each pass (a context and the choice) one XLA kernel (`one_kernel`)."""
-    like = jnp.zeros_like(qacc_smooth[0])  # a per-lane zero (a block of lanes in a kernel)
+    like = lane_zero(qacc_smooth[0])
 
     def context(k):
         qacc = [jnp.where(k == 0, s, w) for s, w in zip(qacc_smooth, qacc_warmstart)]
@@ -289,7 +298,7 @@ def _warm_context(args, qacc_smooth, qacc_warmstart) -> _Ctx:
         new = context(k)
         return tree_where((k == 0) | (new.cost < best.cost), new, best)
 
-    init = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(context, 0))
+    init = jax.tree.map(lambda a: jnp.broadcast_to(lane_zero(like).astype(a.dtype), a.shape), jax.eval_shape(context, 0))
     return _Ctx(**jax.lax.fori_loop(0, 2, one_kernel(body) if args[0].grouped else body, init)._asdict(), prev_cost=jnp.inf)
 
 
