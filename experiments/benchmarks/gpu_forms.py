@@ -3,23 +3,17 @@
     python experiments/benchmarks/gpu_forms.py physics FORM LANES   # the physics control step alone
     python experiments/benchmarks/gpu_forms.py agent WINDOW_FORM INPUT_PRODUCT LANES   # the decision alone
     python experiments/benchmarks/gpu_forms.py window-check LANES   # scan vs fused window, max |diff|
-    python experiments/benchmarks/gpu_forms.py profile LANES OUT_DIR [KEY=VALUE ...]   # one chunk's trace
-    python experiments/benchmarks/gpu_forms.py summarise TRACE.json.gz [TOP]   # GPU time by kernel
 
 `physics` and `agent` jit one piece of `+experiment=paper`'s step (`benchmarks.compile.piece_fns`'s
 physics or agent decision) over LANES lanes of reset states and print one JSON line: compile
 seconds, seconds a call (20 calls), lane-steps/s and a checksum of the outputs (forms that give the
 same numbers give the same checksum). `window-check` chains 10 decisions of the agent in both
-window forms. `profile` traces one training chunk of `benchmarks agent`'s run (perfetto trace
-under OUT_DIR); `summarise` sums a trace's complete events by name for each thread (on a GPU: each
-stream's kernels). Run on a GPU by `gpu_forms.sh`.
+window forms. Run on a GPU by `gpu_forms.sh`, which profiles a training chunk with
+`profile_chunk.py`.
 """
 
 from __future__ import annotations
 
-import collections
-import glob
-import gzip
 import json
 import sys
 import time
@@ -98,48 +92,7 @@ def window_check(lanes: int):
     print(json.dumps(dict(check="window scan vs fused", lanes=lanes, max_abs_diff_per_decision=diffs)), flush=True)
 
 
-def profile(lanes: int, out_dir: str, *overrides):
-    from airhockey_jax.benchmarks.workload import bench_run
-    from airhockey_jax.running.runner import Runner
-
-    runner = Runner(bench_run(lanes, 2, 1020, tuple(overrides)))
-    conds, mode = runner.conditions, (runner.eval_key, runner.training)
-    f = runner.chunk.lower(runner.init(runner.keys, conds), conds, *mode).compile()
-
-    def chunk():  # the state is donated: a fresh one each call
-        state = jax.block_until_ready(runner.init(runner.keys, conds))
-        t0 = time.perf_counter()
-        jax.block_until_ready(f(state, conds, *mode)[1])
-        return time.perf_counter() - t0
-
-    chunk()
-    untraced = chunk()
-    with jax.profiler.trace(out_dir, create_perfetto_trace=True):
-        traced = chunk()
-    print(json.dumps(dict(profile=lanes, untraced_s=untraced, traced_s=traced,
-                          trace=glob.glob(f"{out_dir}/**/perfetto_trace.json.gz", recursive=True))), flush=True)
-
-
-def summarise(path: str, top: int = 40):
-    data = json.load(gzip.open(path))
-    events = data["traceEvents"] if isinstance(data, dict) else data
-    names = {(e["pid"], e.get("tid") if e["name"] == "thread_name" else None): e["args"]["name"]
-             for e in events if e.get("ph") == "M" and e.get("name") in ("process_name", "thread_name")}
-    total, count = collections.defaultdict(collections.Counter), collections.defaultdict(collections.Counter)
-    for e in events:
-        if e.get("ph") == "X":
-            group = f"{names.get((e['pid'], None), e['pid'])} / {names.get((e['pid'], e.get('tid')), e.get('tid'))}"
-            total[group][e["name"]] += e.get("dur", 0)
-            count[group][e["name"]] += 1
-    for group, c in total.items():
-        if sum(c.values()) >= 1000:  # 1 ms
-            print(f"## {group}: {sum(c.values()) / 1e3:.1f} ms in {sum(count[group].values())} events")
-            for name, us in c.most_common(top):
-                print(f"  {us / 1e3:9.2f} ms {count[group][name]:7d}  {name[:150]}")
-
-
 if __name__ == "__main__":
     mode, *rest = sys.argv[1:]
     ints = lambda xs: [int(x) if x.isdigit() else x for x in xs]
-    {"physics": physics, "agent": agent, "window-check": window_check, "profile": profile,
-     "summarise": summarise}[mode](*ints(rest))
+    {"physics": physics, "agent": agent, "window-check": window_check}[mode](*ints(rest))

@@ -6,7 +6,7 @@
 # 2. the agent's decision alone in each window form and input product at LANES and 2 x LANES;
 # 3. the window's scan and fused forms over 10 chained decisions at 1024 lanes (max |diff|);
 # 4. `benchmarks agent` at 1024 and LANES lanes, window scan then fused, side by side;
-# 5. one training chunk at LANES lanes traced, its GPU time summed by kernel (profile.txt);
+# 5. one update at LANES lanes traced, its kernels' time by source function (`profile_chunk.py`: profile.txt);
 # 6. with BASE_TREE (a folder holding another commit's airhockey_jax/ and conf/, e.g. from
 #    `git archive BASE airhockey_jax conf | tar -x -C outputs/base`), `benchmarks agent` at
 #    LANES lanes from that tree and from this one, in turn, twice: the code's change side by side.
@@ -32,7 +32,8 @@ g() { "${cap[@]}" python experiments/benchmarks/gpu_forms.py "$@" 2>&1 | grep "^
     echo "window_form=$wf $("${cap[@]}" python -m airhockey_jax.benchmarks agent --lanes "$lanes" --updates 2 --no-baselines \
       --set agent.reservoir.window_form=$wf 2>&1 | grep "^{")"
   done; done
-  g profile "$L" "$out/trace"
+  "${cap[@]}" python experiments/benchmarks/profile_chunk.py --lanes "$L" --neurons 1020 --top 25 > "$out/profile.txt" 2>&1
+  grep -v "^I0000\|^W0000" "$out/profile.txt" | head -40
   if [ -n "${BASE_TREE:-}" ]; then
     for i in 1 2; do for tree in "$BASE_TREE" .; do
       echo "tree=$tree $(cd "$tree" && "${cap[@]}" python -m airhockey_jax.benchmarks agent --lanes "$L" --updates 2 \
@@ -40,5 +41,3 @@ g() { "${cap[@]}" python experiments/benchmarks/gpu_forms.py "$@" 2>&1 | grep "^
     done; done
   fi
 } 2>&1 | tee "$out/summary.txt"
-trace=$(find "$out/trace" -name perfetto_trace.json.gz | head -1)
-[ -n "$trace" ] && python experiments/benchmarks/gpu_forms.py summarise "$trace" 40 > "$out/profile.txt" && head -60 "$out/profile.txt"
