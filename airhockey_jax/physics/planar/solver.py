@@ -298,7 +298,7 @@ def _warm_context(args, qacc_smooth, qacc_warmstart) -> _Ctx:
         new = context(k)
         return tree_where((k == 0) | (new.cost < best.cost), new, best)
 
-    init = jax.tree.map(lambda a: jnp.broadcast_to(lane_zero(like).astype(a.dtype), a.shape), jax.eval_shape(context, 0))
+    init = jax.tree.map(lambda a: jnp.broadcast_to(like.astype(a.dtype), a.shape), jax.eval_shape(context, 0))
     return _Ctx(**jax.lax.fori_loop(0, 2, one_kernel(body) if args[0].grouped else body, init)._asdict(), prev_cost=jnp.inf)
 
 
