@@ -51,21 +51,24 @@ def _time(f, *args) -> dict:
 
 def _agent_lanes(run, runner, env, cond, lanes):
     from airhockey_jax.agent.agent import Agent
+    from airhockey_jax.benchmarks.compile import piece_fns
 
     agent = Agent(run.agent, run.env.control_dt_s)
     keys = jax.random.split(jax.random.key(0), lanes)
     state = jax.jit(jax.vmap(runner.fns.init, in_axes=(0, None)))(keys, cond)
     obs, _ = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(keys, cond.task)
     a = jax.jit(jax.vmap(lambda o, r: agent.reset(o, r, cond.encoder)))(obs, state.reservoir)
-    act = jax.jit(jax.vmap(lambda a, o, w, r, k: agent.act(a, o, w, r, cond.encoder, k, False)))
+    act = jax.jit(jax.vmap(piece_fns(runner)["agent_act"][0]))
     return act, a, obs, state, keys
 
 
 def physics(form: str, lanes: int):
+    from airhockey_jax.benchmarks.compile import piece_fns
+
     run, runner, env, cond = _paper(f"env.planar_kernel={form}")
     keys = jax.random.split(jax.random.key(0), lanes)
     _, s = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(keys, cond.task)
-    f = jax.jit(jax.vmap(lambda s: env.physics.control_step(s.physics, s.qd_filt, env.joint_commands(s.plan)[0])))
+    f = jax.jit(jax.vmap(piece_fns(runner)["physics"][0]))
     print(json.dumps(dict(piece="physics", form=form, **_time(f, s))), flush=True)
 
 
