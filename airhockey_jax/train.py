@@ -287,7 +287,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
                              baseline=baseline)
 
     def update(state: TrainState, condition: Condition, reservoir: res.ReservoirParams):
-        """One update of two trials on `reservoir` (the state's, its input weights formed)."""
+        """One update of trials_per_update trials on `reservoir` (the state's, its input weights formed)."""
         key, keys = trial_keys(state)
         summary, acc, _ = jax.vmap(episode, (None, None, None, 0))(state.weights, reservoir, condition, keys)
         return apply_grads(state, acc, summary.ret, key, condition.rule), summary
