@@ -249,6 +249,7 @@ class EncoderConfig:
 
 RESERVOIR_MODELS = ("adex", "rate", "none")  # the names of agent.WINDOWS
 WINDOW_FORMS = ("scan", "fused", "auto")  # reservoir.window_form: how run_window runs the time loop
+FUSED_KERNELS = ("one_kernel", "xla", "auto")  # reservoir.fused_kernel: how the fused window becomes one kernel
 INPUT_PRODUCTS = ("weights", "multiplicities", "auto")  # reservoir.input_product: reservoir.input_current's form
 
 
@@ -294,6 +295,13 @@ class ReservoirConfig:
     # kernel: reservoir.fused_steps) or "auto" (fused on every platform: faster on the CPU and on a
     # GPU, experiments/benchmarks/README.md; run_window chooses, so a run's recorded config keeps "auto")
     window_form: str = "auto"
+    # how the fused window's five outputs (four currents, the counts) come from one kernel (speed
+    # only, the same numbers): "one_kernel" (through one variadic reduction, one_kernel.py: XLA's
+    # CPU compiler otherwise gives each output its own kernel), "xla" (XLA's own multi-output
+    # fusion, which on a GPU computes them in one kernel, where one_kernel's reduction evaluates
+    # the window for both of its copies) or "auto" (one_kernel on the CPU, else xla:
+    # experiments/benchmarks/README.md, 2026-12-25 H100 record)
+    fused_kernel: str = "auto"
     # the window's input currents tau_syn sum_j w_ij S_j (reservoir.input_current): "weights"
     # (the float32 spikes x weights product: each neuron's sum rounded synapse by synapse, in the
     # order the matrix product takes), "multiplicities" (spike counts x integer multiplicities as
@@ -317,11 +325,13 @@ class ReservoirConfig:
 
     def resolve(self, platform: str) -> "ReservoirConfig":
         """The config with its "auto" forms chosen for a JAX platform: the fused window on every
-        platform; the multiplicities' product on the CPU, else the weights' product."""
+        platform, grouped by one_kernel on the CPU and by XLA elsewhere; the multiplicities'
+        product on the CPU, else the weights' product."""
         cpu = platform == "cpu"
         form = "fused" if self.window_form == "auto" else self.window_form
+        kernel = ("one_kernel" if cpu else "xla") if self.fused_kernel == "auto" else self.fused_kernel
         product = ("multiplicities" if cpu else "weights") if self.input_product == "auto" else self.input_product
-        return dataclasses.replace(self, window_form=form, input_product=product)
+        return dataclasses.replace(self, window_form=form, fused_kernel=kernel, input_product=product)
 
     def window_steps(self, control_dt_s: float) -> int:
         """Reservoir steps (of dt_ms) in one control step of control_dt_s seconds."""
@@ -342,6 +352,8 @@ class ReservoirConfig:
         check(self.reset_pA < self.threshold_pA, "reservoir.reset_pA must be below threshold_pA")
         check(self.scan_unroll >= 1, "reservoir.scan_unroll must be >= 1")
         check(self.window_form in WINDOW_FORMS, f"reservoir.window_form must be one of {WINDOW_FORMS}, got {self.window_form!r}")
+        check(self.fused_kernel in FUSED_KERNELS,
+              f"reservoir.fused_kernel must be one of {FUSED_KERNELS}, got {self.fused_kernel!r}")
         check(self.input_product in INPUT_PRODUCTS,
               f"reservoir.input_product must be one of {INPUT_PRODUCTS}, got {self.input_product!r}")
         check(self.max_multiplicity <= 127, "reservoir.max_multiplicity must be <= 127 (stored as int8)")

@@ -91,13 +91,17 @@ def test_hydra_defaults_are_the_dataclasses():
 def test_reservoir_window_form_chosen_by_platform():
     auto = ReservoirConfig()
     assert (auto.resolve("cpu").window_form, auto.resolve("gpu").window_form) == ("fused", "fused")
-    explicit = dataclasses.replace(auto, window_form="scan", input_product="weights")
+    assert (auto.resolve("cpu").fused_kernel, auto.resolve("gpu").fused_kernel) == ("one_kernel", "xla")
+    explicit = dataclasses.replace(auto, window_form="scan", fused_kernel="xla", input_product="weights")
     assert explicit.resolve("cpu") == explicit
     with pytest.raises(ConfigError, match="window_form"):
         dataclasses.replace(auto, window_form="loop").validate()
+    with pytest.raises(ConfigError, match="fused_kernel"):
+        dataclasses.replace(auto, fused_kernel="triton").validate()
     # the forms give the same numbers, so the recorded config keeps "auto" (runs recorded before
     # the option existed compare equal to it)
-    assert build_run_config(to_dict(RunConfig())).agent.reservoir.window_form == "auto"
+    recorded = build_run_config(to_dict(RunConfig())).agent.reservoir
+    assert (recorded.window_form, recorded.fused_kernel) == ("auto", "auto")
 
 
 def test_reservoir_input_product_chosen_by_platform_and_bounded():

@@ -137,18 +137,20 @@ def test_noise_option():
 
 def test_fused_window_form_gives_the_scan_form_s_numbers():
     """window_form=fused (the steps written out, one kernel a block of scan_unroll steps) computes
-    what the scan computes, bit for bit: states and counts of a noisy, spiking, refractory
-    window of one block, and of 47 steps (two blocks of 20 and a rest of 7)."""
+    what the scan computes, bit for bit, whether one_kernel or XLA groups it (fused_kernel):
+    states and counts of a noisy, spiking, refractory window of one block, and of 47 steps (two
+    blocks of 20 and a rest of 7)."""
     cfg = ReservoirConfig(n_neurons=40, noise_pA=100.0, weight_pA=300.0)
     p = res.init_params(jax.random.key(0), cfg, 60)
     for n_steps in (20, 47):
         spikes = (jax.random.uniform(jax.random.key(n_steps), (n_steps, 60)) < 0.3).astype(jnp.float32)
-        run = lambda form: jax.jit(lambda k: res.run_window(
-            res.init_state(cfg), spikes, p, dataclasses.replace(cfg, window_form=form), k))(jax.random.key(1))
-        scan, fused = run("scan"), run("fused")
+        run = lambda form, kernel="auto": jax.jit(lambda k: res.run_window(res.init_state(cfg), spikes, p, dataclasses.replace(
+            cfg, window_form=form, fused_kernel=kernel), k))(jax.random.key(1))
+        scan = run("scan")
         assert float(scan[1].sum()) > n_steps and float(scan[1].max()) >= 2  # neurons spike, some more than once
-        for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(fused)):
-            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        for fused in (run("fused", "one_kernel"), run("fused", "xla")):
+            for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(fused)):
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     if jax.default_backend() == "cpu":  # the window of a control step as XLA's CPU compiler builds it
         def kernels(form):
             c = dataclasses.replace(cfg, window_form=form, noise_pA=0.0)

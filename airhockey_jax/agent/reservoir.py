@@ -265,9 +265,10 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
 def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,
                 factors: StepFactors, synapses=None):
     """`neuron_step` over T steps (noise_pA (T, N) or None), written out as one expression whose
-    five outputs (four currents, the counts) XLA's CPU compiler computes in one kernel
-    (`one_kernel`; left to itself it gives each output its own kernel and stores every step's
-    sigmoid): -> (state, spike counts (N,)). per_step is the input currents (T, N) pA, or with
+    five outputs (four currents, the counts) one kernel computes: -> (state, spike counts (N,)).
+    `cfg.fused_kernel` (resolved) "one_kernel" groups them for XLA's CPU compiler (`one_kernel`;
+    left to itself it gives each output its own kernel and stores every step's sigmoid); "xla"
+    leaves them to XLA's multi-output fusion, one kernel on a GPU. per_step is the input currents (T, N) pA, or with
     `synapses` = (m (K, N) int8, w (N,)) the counts S (T, K) of the multiplicities' terms
     (`synapse_terms`): each step's input w_i sum_k S_k m_ki, summed in the kernel in float32,
     exact for these integers (below 2^24), then rounded once as `input_current` rounds it; the
@@ -288,7 +289,8 @@ def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams,
             counts = counts + spikes
         return s, counts
 
-    return one_kernel(steps)(state, per_step, noise_pA, synapses, params, factors)
+    group = one_kernel if cfg.fused_kernel == "one_kernel" else (lambda fn: fn)
+    return group(steps)(state, per_step, noise_pA, synapses, params, factors)
 
 
 def lif_rate_per_ms(drive_pA, params: ReservoirParams, dt_ms: float = 1.0):

@@ -7,8 +7,8 @@
 `physics` and `agent` jit one piece of `+experiment=paper`'s step (`benchmarks.compile.piece_fns`'s
 physics or agent decision) over LANES lanes of reset states and print one JSON line: compile
 seconds, seconds a call (20 calls), lane-steps/s and a checksum of the outputs (forms that give the
-same numbers give the same checksum). `window-check` chains 10 decisions of the agent in both
-window forms. Run on a GPU by `gpu_forms.sh`, which profiles a training chunk with
+same numbers give the same checksum). `window-check` chains 10 decisions of the agent with the window as a scan and
+fused under each `fused_kernel`. Run on a GPU by `gpu_forms.sh`, which profiles a training chunk with
 `profile_chunk.py`.
 """
 
@@ -81,18 +81,23 @@ def agent(window_form: str, input_product: str, lanes: int):
 
 
 def window_check(lanes: int):
+    """The fused window under each `fused_kernel` against the scan: max |diff| of 10 chained decisions."""
+    forms = {"scan": ("window_form=scan",), "one_kernel": ("window_form=fused", "fused_kernel=one_kernel"),
+             "xla": ("window_form=fused", "fused_kernel=xla")}
     outs = {}
-    for form in ("scan", "fused"):
-        run, runner, env, cond = _paper(f"agent.reservoir.window_form={form}")
+    for name, sets in forms.items():
+        run, runner, env, cond = _paper(*(f"agent.reservoir.{s}" for s in sets))
         act, a, obs, state, _ = _agent_lanes(run, runner, env, cond, lanes)
-        outs[form] = []
+        outs[name] = []
         for t in range(10):  # the observations scaled step by step, so each window differs
             o = jax.tree.map(lambda x: x * (1.0 + 0.05 * t), obs)
             a, pi, action = act(a, o, state.weights, state.reservoir, jax.random.split(jax.random.key(t + 1), lanes))
-            outs[form].append(jax.device_get((a, pi, action)))
-    diffs = [max(float(np.max(np.abs(np.asarray(x, np.float64) - np.asarray(y, np.float64))))
-                 for x, y in zip(jax.tree.leaves(ra), jax.tree.leaves(rb))) for ra, rb in zip(outs["scan"], outs["fused"])]
-    print(json.dumps(dict(check="window scan vs fused", lanes=lanes, max_abs_diff_per_decision=diffs)), flush=True)
+            outs[name].append(jax.device_get((a, pi, action)))
+    for name in ("one_kernel", "xla"):
+        diffs = [max(float(np.max(np.abs(np.asarray(x, np.float64) - np.asarray(y, np.float64))))
+                     for x, y in zip(jax.tree.leaves(ra), jax.tree.leaves(rb))) for ra, rb in zip(outs["scan"], outs[name])]
+        print(json.dumps(dict(check=f"window scan vs fused ({name})", lanes=lanes, max_abs_diff_per_decision=diffs)),
+              flush=True)
 
 
 if __name__ == "__main__":

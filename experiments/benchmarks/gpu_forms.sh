@@ -4,8 +4,8 @@
 # 1. the physics control step alone in each `env.planar_kernel` form at LANES (default 8192) lanes:
 #    compile and run time (gpu_forms.py physics);
 # 2. the agent's decision alone in each window form and input product at LANES and 2 x LANES;
-# 3. the window's scan and fused forms over 10 chained decisions at 1024 lanes (max |diff|);
-# 4. `benchmarks agent` at 1024 and LANES lanes, window scan then fused, side by side;
+# 3. the window's scan and fused forms (each fused_kernel) over 10 chained decisions at 1024 lanes (max |diff|);
+# 4. `benchmarks agent` at 1024 and LANES lanes: window scan, fused by one_kernel, fused by XLA, side by side;
 # 5. one update at LANES lanes traced, its kernels' time by source function (`profile_chunk.py`: profile.txt);
 # 6. with BASE_TREE (a folder holding another commit's airhockey_jax/ and conf/, e.g. from
 #    `git archive BASE airhockey_jax conf | tar -x -C outputs/base`), `benchmarks agent` at
@@ -28,9 +28,9 @@ g() { "${cap[@]}" python experiments/benchmarks/gpu_forms.py "$@" 2>&1 | grep "^
     for v in "scan weights" "fused weights" "scan multiplicities" "fused multiplicities"; do g agent $v "$lanes"; done
   done
   g window-check 1024
-  for lanes in 1024 "$L"; do for wf in scan fused; do
+  for lanes in 1024 "$L"; do for wf in scan:auto fused:one_kernel fused:xla; do
     echo "window_form=$wf $("${cap[@]}" python -m airhockey_jax.benchmarks agent --lanes "$lanes" --updates 2 --no-baselines \
-      --set agent.reservoir.window_form=$wf 2>&1 | grep "^{")"
+      --set agent.reservoir.window_form=${wf%%:*} --set agent.reservoir.fused_kernel=${wf#*:} 2>&1 | grep "^{")"
   done; done
   "${cap[@]}" python experiments/benchmarks/profile_chunk.py --lanes "$L" --neurons 1020 --top 25 > "$out/profile.txt" 2>&1
   grep -v "^I0000\|^W0000" "$out/profile.txt" | head -40
