@@ -48,18 +48,3 @@ def env(env_cfg):
 def mjx_env(env_cfg):
     """The default table stepped by MJX's JAX pipeline: the reference the other backends meet."""
     return AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="jax"))
-
-
-# The README's command runs each file whole in one of two workers (`--dist loadfile`), and
-# xdist hands the files out in the order they are collected, two ahead. Collected longest first
-# (their durations on the 2-core CPU, experiments/benchmarks/README.md's test-suite record),
-# the two workers end together instead of one waiting on a long file collected late; files
-# not named here follow in their own order.
-SLOWEST_FILES_FIRST = ("test_planar.py", "test_trainer.py", "test_reservoir.py", "test_learning.py", "test_env.py",
-                       "test_rundir.py", "test_table.py", "test_ppo.py", "test_outputs.py", "test_sharding.py",
-                       "test_baselines.py", "test_gymnax_env.py", "test_rule.py")
-
-
-def pytest_collection_modifyitems(config, items):
-    rank = {name: i for i, name in enumerate(SLOWEST_FILES_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's tests keep their order
