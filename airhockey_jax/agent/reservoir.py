@@ -266,10 +266,10 @@ def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams,
                 factors: StepFactors, synapses=None):
     """`neuron_step` over T steps (noise_pA (T, N) or None), written out as one expression whose
     five outputs (four currents, the counts) one kernel computes: -> (state, spike counts (N,)).
-    `cfg.fused_kernel` (resolved) "one_kernel" groups them for XLA's CPU compiler (`one_kernel`;
-    left to itself it gives each output its own kernel and stores every step's sigmoid); "xla"
-    leaves them to XLA's multi-output fusion, one kernel on a GPU. per_step is the input currents (T, N) pA, or with
-    `synapses` = (m (K, N) int8, w (N,)) the counts S (T, K) of the multiplicities' terms
+    `cfg.fused_kernel` "one_kernel" groups them for XLA's CPU compiler (`one_kernel`; left to
+    itself it gives each output its own kernel and stores every step's sigmoid); "xla" leaves
+    them to XLA's multi-output fusion, one kernel on a GPU. per_step is the input currents (T, N)
+    pA, or with `synapses` = (m (K, N) int8, w (N,)) the counts S (T, K) of the multiplicities' terms
     (`synapse_terms`): each step's input w_i sum_k S_k m_ki, summed in the kernel in float32,
     exact for these integers (below 2^24), then rounded once as `input_current` rounds it; the
     kernel reads m as int8 (a quarter of float32's bytes) and the gather of its rows with it."""
@@ -289,7 +289,7 @@ def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams,
             counts = counts + spikes
         return s, counts
 
-    group = one_kernel if cfg.fused_kernel == "one_kernel" else (lambda fn: fn)
+    group = one_kernel if cfg.resolve(jax.default_backend()).fused_kernel == "one_kernel" else (lambda fn: fn)
     return group(steps)(state, per_step, noise_pA, synapses, params, factors)
 
 
