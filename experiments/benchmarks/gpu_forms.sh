@@ -6,7 +6,9 @@
 # 2. the agent's decision alone in each window form and input product at LANES and 2 x LANES;
 # 3. the window's scan and fused forms (each fused_kernel) over 10 chained decisions at 1024 lanes (max |diff|);
 # 4. `benchmarks agent` at 1024 and LANES lanes: window scan, fused by one_kernel, fused by XLA, side by side;
-# 5. one update at LANES lanes traced, its kernels' time by source function (`profile_chunk.py`: profile.txt);
+# 5. one update at LANES lanes traced, its kernels' time by source function (`profile_chunk.py`: profile.txt),
+#    with XLA's command buffers off: with them on, the trace folds most kernels into the training
+#    loop's `while` event, which is then not attributed;
 # 6. with BASE_TREE (a folder holding another commit's airhockey_jax/ and conf/, e.g. from
 #    `git archive BASE airhockey_jax conf | tar -x -C outputs/base`), `benchmarks agent` at
 #    LANES lanes from that tree and from this one, in turn, twice: the code's change side by side.
@@ -32,7 +34,7 @@ g() { "${cap[@]}" python experiments/benchmarks/gpu_forms.py "$@" 2>&1 | grep "^
     echo "window_form=$wf $("${cap[@]}" python -m airhockey_jax.benchmarks agent --lanes "$lanes" --updates 2 --no-baselines \
       --set agent.reservoir.window_form=${wf%%:*} --set agent.reservoir.fused_kernel=${wf#*:} 2>&1 | grep "^{")"
   done; done
-  "${cap[@]}" python experiments/benchmarks/profile_chunk.py --lanes "$L" --neurons 1020 --top 25 > "$out/profile.txt" 2>&1
+  XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_enable_command_buffer=" "${cap[@]}" python experiments/benchmarks/profile_chunk.py --lanes "$L" --neurons 1020 --top 25 > "$out/profile.txt" 2>&1
   grep -v "^I0000\|^W0000" "$out/profile.txt" | head -40
   if [ -n "${BASE_TREE:-}" ]; then
     for i in 1 2; do for tree in "$BASE_TREE" .; do
