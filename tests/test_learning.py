@@ -29,7 +29,7 @@ def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_ep
         # frictionless table or with the default 0.6 s strokes the untrained agent already
         # succeeds on most stationary episodes
         n_seeds=n_seeds, n_episodes=n_episodes, conditions=(ConditionConfig(),),
-        env=EnvConfig(mjx_impl="planar", planar_kernel="xla", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM),
+        env=EnvConfig(mjx_impl="planar", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM),
                       primitives=PrimitiveConfig(home_duration_s=0.7, forward_duration_s=0.7)),
         agent=AgentConfig(reservoir=reservoir, readout=ReadoutConfig(learning_rate=learning_rate, init_std=0.0)),
     )
