@@ -13,8 +13,9 @@ from airhockey_jax.config import ReservoirConfig
 
 
 def _one_neuron(rate_hz, cfg, duration_ms=1000):
-    """Spike count of a neuron driven by one regular input of rate_hz, multiplicity 1."""
-    cfg = dataclasses.replace(cfg, n_neurons=1, mismatch_cv=0.0)
+    """Spike count of a neuron driven by one regular input of rate_hz, multiplicity 1 (the window
+    as a rolled scan: the forms give the same numbers, test_fused_window_form_gives_the_scan_form_s_numbers)."""
+    cfg = dataclasses.replace(cfg, n_neurons=1, mismatch_cv=0.0, window_form="scan", scan_unroll=1)
     p = res.init_params(jax.random.key(0), dataclasses.replace(cfg, fan_in=1, max_multiplicity=1), 1)
     t = jnp.arange(duration_ms + 1) * 1e-3
     cum = jnp.floor(rate_hz * t + 0.5)
@@ -126,7 +127,7 @@ def test_active_inputs_give_the_full_sum_and_nan_beyond_the_bound():
 
 
 def test_noise_option():
-    cfg = ReservoirConfig(n_neurons=50, noise_pA=200.0)
+    cfg = ReservoirConfig(n_neurons=50, noise_pA=200.0, window_form="scan", scan_unroll=1)  # fused: the forms' test
     p = res.init_params(jax.random.key(0), cfg, 60)
     spikes = jnp.zeros((200, 60))
     f = jax.jit(lambda k: res.run_window(res.init_state(cfg), spikes, p, cfg, k)[1])
