@@ -18,10 +18,13 @@ def tiny_run(**kw) -> RunConfig:
         name="tiny", n_seeds=2, n_episodes=4, chunk_episodes=2, eval_episodes=1,
         conditions=(ConditionConfig(), LATERAL),
         # the trainer's plumbing holds for any deterministic physics: the physics-free stand-in of
-        # kinematic.py and a rolled reservoir loop compile in a fraction of the real step's time;
-        # the physics itself is checked in test_planar, test_table and test_env, and learns below
+        # kinematic.py and a rolled reservoir loop (a scan of one step an iteration; the fused
+        # window gives the same numbers, test_reservoir) compile in a fraction of the real step's
+        # time; the physics itself is checked in test_planar, test_table and test_env, and learns
+        # in test_learning
         env=EnvConfig(time_limit_s=0.6, mjx_impl="kinematic"),
-        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=24, scan_unroll=1, input_product="multiplicities"),
+        agent=AgentConfig(reservoir=ReservoirConfig(n_neurons=24, window_form="scan", scan_unroll=1,
+                                                    input_product="multiplicities"),
                           readout=ReadoutConfig(learning_rate=1e-3, init_std=0.1)),
     )
     base.update(kw)
