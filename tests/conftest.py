@@ -1,10 +1,11 @@
 import os
 
 # the tests' programs compile as the sweep's do on the CPU (`RunConfig.xla_cpu_fusion_emitters`),
-# but at LLVM's optimisation level 1: the suite is mostly compiling, which that shortens by about
-# a fifth; the tests check what the programs compute, and every form a test compares is compiled alike
+# but at LLVM's optimisation level 0: the suite is mostly compiling, which that shortens; the tests
+# check what the programs compute, and a test comparing two forms bit for bit compiles them at
+# level 1 (`tiny.BIT_FOR_BIT`), where their multiply-adds contract alike
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false --xla_cpu_use_fusion_emitters=false "
-                      "--xla_backend_optimization_level=1")
+                      "--xla_backend_optimization_level=0")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import dataclasses

@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from gymnax.environments import environment, spaces
+from tiny import BIT_FOR_BIT
 
 from airhockey_jax.analysis.viz import scripted_policy
 from airhockey_jax.config import ConfigError
@@ -62,7 +63,7 @@ def episodes():
 
         return (obs,) + jax.lax.scan(body, (obs, s), (step_keys, rand))[1]
 
-    g, t = jax.jit(lambda: (gymnax_driver(), task_driver()))()
+    g, t = jax.jit(lambda: (gymnax_driver(), task_driver()), compiler_options=BIT_FOR_BIT)()
     return env, params, jax.device_get(g), jax.device_get(t)
 
 

@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tiny import BIT_FOR_BIT
 
 from airhockey_jax.agent import reservoir as res
 from airhockey_jax.config import ReservoirConfig
@@ -113,11 +114,11 @@ def test_active_inputs_give_the_full_sum_and_nan_beyond_the_bound():
     spikes[:, active] = np.asarray(jax.random.uniform(jax.random.key(6), (20, 24)) < 0.4, np.float32)
     spikes[0, active] = 1.0  # all 24 spike
     full = dataclasses.replace(cfg, compact_inputs=False)
-    current = lambda c, k: np.asarray(jax.jit(lambda s: res.input_current(s, p, c, k))(spikes))
+    current = lambda c, k: np.asarray(jax.jit(lambda s: res.input_current(s, p, c, k), compiler_options=BIT_FOR_BIT)(spikes))
     np.testing.assert_array_equal(current(cfg, 24), current(full, None))
     assert np.isnan(current(cfg, 23)).all()
     run = lambda c, form, k: jax.jit(lambda s, key: res.run_window(
-        res.init_state(c), s, p, dataclasses.replace(c, window_form=form), key, k))(spikes, jax.random.key(1))
+        res.init_state(c), s, p, dataclasses.replace(c, window_form=form), key, k), compiler_options=BIT_FOR_BIT)(spikes, jax.random.key(1))
     scan = run(full, "scan", None)
     assert float(scan[1].sum()) > 20
     for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(run(cfg, "fused", 24))):
@@ -146,7 +147,7 @@ def test_fused_window_form_gives_the_scan_form_s_numbers():
     for n_steps in (20, 47):
         spikes = (jax.random.uniform(jax.random.key(n_steps), (n_steps, 60)) < 0.3).astype(jnp.float32)
         run = lambda form, kernel="auto": jax.jit(lambda k: res.run_window(res.init_state(cfg), spikes, p, dataclasses.replace(
-            cfg, window_form=form, fused_kernel=kernel), k))(jax.random.key(1))
+            cfg, window_form=form, fused_kernel=kernel), k), compiler_options=BIT_FOR_BIT)(jax.random.key(1))
         scan = run("scan")
         assert float(scan[1].sum()) > n_steps and float(scan[1].max()) >= 2  # neurons spike, some more than once
         # XLA's grouping (the GPU's) at one block: how the blocks and the rest are cut does not

@@ -10,6 +10,10 @@ from airhockey_jax.config import AgentConfig, ConditionConfig, EnvConfig, Readou
 from airhockey_jax.running.experiment import expand_variants
 
 BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"  # JAX's monitoring event of an XLA compile
+# compile options of a program whose two forms a test compares bit for bit: LLVM at optimisation
+# level 1, where both forms' multiply-adds contract alike (the suite's level 0, tests/conftest.py,
+# contracts them differently across forms)
+BIT_FOR_BIT = {"xla_backend_optimization_level": 1}
 LATERAL = ConditionConfig(name="lateral", x_m=1.0, y_m=0.3, speed_min_mps=1.0, speed_max_mps=1.5)
 
 
