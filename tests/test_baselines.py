@@ -5,7 +5,7 @@ import dataclasses
 import jax
 import numpy as np
 import pytest
-from tiny import _cond, tiny_run
+from tiny import LEARNS, _cond, tiny_run
 
 from airhockey_jax.baselines import mlp as mlp_baseline
 from airhockey_jax.config import ConditionConfig, EnvConfig, MlpBaselineConfig, RunConfig
@@ -38,7 +38,7 @@ def test_mlp_baseline_learns_the_stationary_puck(tmp_path):
     """On the real (planar) physics, 2 seeds x 60 episodes: the strike gets faster and the
     final success is high."""
     run = RunConfig(name="mlp", n_seeds=2, n_episodes=60, chunk_episodes=60, conditions=(ConditionConfig(),),
-                    env=EnvConfig(), compilation_cache_dir=None)
+                    env=EnvConfig(), compilation_cache_dir=None, xla_cpu_optimization_level=LEARNS)
     run = dataclasses.replace(run, mlp=MlpBaselineConfig(hidden=(32, 32), learning_rate=3e-3))
     summary = mlp_baseline.run(run, str(tmp_path), log=lambda s: None)
     rows = np.genfromtxt(tmp_path / "episodes.csv", delimiter=",", names=True, dtype=None, encoding=None)

@@ -4,7 +4,7 @@ reservoir and for the two reservoir baselines of the same readout and rule."""
 import jax
 import numpy as np
 import pytest
-from tiny import _cond
+from tiny import LEARNS, _cond
 
 from airhockey_jax.config import (
     REFERENCE_PUCK_DAMPING_NSPM,
@@ -17,6 +17,7 @@ from airhockey_jax.config import (
     RunConfig,
     TableConfig,
 )
+from airhockey_jax.running.runner import compiler_options
 from airhockey_jax.train import conditions_pytree, make_train
 
 
@@ -32,6 +33,7 @@ def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_ep
         env=EnvConfig(mjx_impl="planar", table=TableConfig(puck_damping_Nspm=REFERENCE_PUCK_DAMPING_NSPM),
                       primitives=PrimitiveConfig(home_duration_s=0.7, forward_duration_s=0.7)),
         agent=AgentConfig(reservoir=reservoir, readout=ReadoutConfig(learning_rate=learning_rate, init_std=0.0)),
+        xla_cpu_optimization_level=LEARNS,
     )
     cfg = run.train_config()
     fns = make_train(cfg)
@@ -40,7 +42,7 @@ def _learns(reservoir: ReservoirConfig, learning_rate: float, n_seeds: int, n_ep
     init = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)
     # training and the evaluation (16 episodes, the same keys for every seed) are one program
     chunk = jax.jit(jax.vmap(lambda st, evaluating: fns.chunk(st, cond, cfg.n_updates, 16, jax.random.key(7), evaluating),
-                             (0, None)))
+                             (0, None)), compiler_options=dict(compiler_options(run, jax.default_backend())))
     evaluate = lambda st: jax.device_get(chunk(st, True)[2].summary)
     before = evaluate(init)
     final, metrics, _ = chunk(init, False)

@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from tiny import LEARNS
 
 from airhockey_jax.baselines import command, ppo
 from airhockey_jax.config import ConditionConfig, EnvConfig, PpoBaselineConfig, RunConfig
@@ -65,7 +66,7 @@ def test_ppo_learns_the_stationary_puck(tmp_path):
     """rejax's PPO on the real (planar) physics, 1 seed x 120 episodes: the strike gets faster and
     the final success is high; the table holds exactly the counted episodes."""
     run = RunConfig(name="ppo", n_seeds=1, n_episodes=120, chunk_episodes=120, conditions=(ConditionConfig(),),
-                    env=EnvConfig(), compilation_cache_dir=None,
+                    env=EnvConfig(), compilation_cache_dir=None, xla_cpu_optimization_level=LEARNS,
                     ppo=PpoBaselineConfig(num_envs=8, num_steps=32, num_minibatches=4))
     summary = ppo.run(run, str(tmp_path), log=lambda s: None)
     rows = np.genfromtxt(tmp_path / "episodes.csv", delimiter=",", names=True, dtype=None, encoding=None)

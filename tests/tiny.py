@@ -14,6 +14,9 @@ BACKEND_COMPILE = "/jax/core/compile/backend_compile_duration"  # JAX's monitori
 # level 1, where both forms' multiply-adds contract alike (the suite's level 0, tests/conftest.py,
 # contracts them differently across forms)
 BIT_FOR_BIT = {"xla_backend_optimization_level": 1}
+# and of a learning test's training, whose run time outweighs its compile: level 1 runs faster
+# than level 0 (the sweep's `xla_cpu_optimization_level`)
+LEARNS = 1
 LATERAL = ConditionConfig(name="lateral", x_m=1.0, y_m=0.3, speed_min_mps=1.0, speed_max_mps=1.5)
 
 
