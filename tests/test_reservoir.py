@@ -140,8 +140,8 @@ def test_noise_option():
 def test_fused_window_form_gives_the_scan_form_s_numbers():
     """window_form=fused (the steps written out, one kernel a block of scan_unroll steps) computes
     what the scan computes, bit for bit, whether one_kernel or XLA groups it (fused_kernel):
-    states and counts of a noisy, spiking, refractory window of one block, and (one_kernel's) of
-    47 steps (two blocks of 20 and a rest of 7)."""
+    states and counts of a noisy, spiking, refractory window, under XLA's grouping (the GPU's) at
+    one block of 20 steps, under one_kernel at 47 steps (two blocks of 20 and a rest of 7)."""
     cfg = ReservoirConfig(n_neurons=40, noise_pA=100.0, weight_pA=300.0)
     p = res.init_params(jax.random.key(0), cfg, 60)
     for n_steps in (20, 47):
@@ -150,11 +150,11 @@ def test_fused_window_form_gives_the_scan_form_s_numbers():
             cfg, window_form=form, fused_kernel=kernel), k), compiler_options=BIT_FOR_BIT)(jax.random.key(1))
         scan = run("scan")
         assert float(scan[1].sum()) > n_steps and float(scan[1].max()) >= 2  # neurons spike, some more than once
-        # XLA's grouping (the GPU's) at one block: how the blocks and the rest are cut does not
-        # depend on it, and its 47-step program takes XLA's CPU compiler 40 s
-        for fused in [run("fused", "one_kernel")] + ([run("fused", "xla")] if n_steps == 20 else []):
-            for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(fused)):
-                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        # XLA's grouping at one block: how the blocks and the rest are cut does not depend on the
+        # grouping, and its 47-step program takes XLA's CPU compiler 40 s
+        fused = run("fused", "xla" if n_steps == 20 else "one_kernel")
+        for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(fused)):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     if jax.default_backend() == "cpu":  # the window of a control step as XLA's CPU compiler builds it
         def kernels(form):
             c = dataclasses.replace(cfg, window_form=form, noise_pA=0.0)
