@@ -129,7 +129,9 @@ def test_warp_backend_runs_the_jax_backends_episodes(mjx_launches, env_cfg):
     full = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, full)
     np.testing.assert_allclose(np.asarray(warp_env.physics.arm_mass_matrix(warp_env.physics.put_data(d))), full[:3, :3], rtol=1e-6)
-    a, b = jax.tree.map(lambda x: x[np.array([0, 3])], mjx_launches), _launches(warp_env, lanes=(0, 3))
+    # 40 control steps: the strike's success comes at step 38 (Warp's kernels on the CPU take
+    # about 5 ms a substep, most of this test)
+    a, b = jax.tree.map(lambda x: x[np.array([0, 3]), :40], mjx_launches), _launches(warp_env, lanes=(0, 3), n_steps=40)
     assert a["success"].any(-1).tolist() == [True, False]
     np.testing.assert_array_equal(b["valid"], a["valid"])
     np.testing.assert_array_equal(b["success"], a["success"])
