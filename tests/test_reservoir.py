@@ -141,17 +141,18 @@ def test_fused_window_form_gives_the_scan_form_s_numbers():
     """window_form=fused (the steps written out, one kernel a block of scan_unroll steps) computes
     what the scan computes, bit for bit, whether one_kernel or XLA groups it (fused_kernel):
     states and counts of a noisy, spiking, refractory window, under XLA's grouping (the GPU's) at
-    one block of 20 steps, under one_kernel at 47 steps (two blocks of 20 and a rest of 7)."""
+    the control step's one block of 20 steps, under one_kernel at 11 steps in blocks of 4 (two
+    blocks, the scan over blocks, and a rest of 3)."""
     cfg = ReservoirConfig(n_neurons=40, noise_pA=100.0, weight_pA=300.0)
     p = res.init_params(jax.random.key(0), cfg, 60)
-    for n_steps in (20, 47):
+    for n_steps, block in ((20, 20), (11, 4)):
         spikes = (jax.random.uniform(jax.random.key(n_steps), (n_steps, 60)) < 0.3).astype(jnp.float32)
         run = lambda form, kernel="auto": jax.jit(lambda k: res.run_window(res.init_state(cfg), spikes, p, dataclasses.replace(
-            cfg, window_form=form, fused_kernel=kernel), k), compiler_options=BIT_FOR_BIT)(jax.random.key(1))
+            cfg, window_form=form, fused_kernel=kernel, scan_unroll=block), k), compiler_options=BIT_FOR_BIT)(jax.random.key(1))
         scan = run("scan")
         assert float(scan[1].sum()) > n_steps and float(scan[1].max()) >= 2  # neurons spike, some more than once
         # XLA's grouping at one block: how the blocks and the rest are cut does not depend on the
-        # grouping, and its 47-step program takes XLA's CPU compiler 40 s
+        # grouping (a 47-step program in blocks of 20 takes XLA's CPU compiler 40 s under it)
         fused = run("fused", "xla" if n_steps == 20 else "one_kernel")
         for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(fused)):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
