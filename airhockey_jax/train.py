@@ -2,7 +2,7 @@
 
     fns = make_train(cfg)
     out = jax.jit(fns.train)(key, condition)           # one seed, one condition, all episodes
-    jax.vmap(jax.vmap(fns.train, (0, None)), (None, 0))  # seeds x conditions, one program
+    jax.vmap(fns.train)(keys, conditions)              # lanes: conditions x seeds flattened, one program
 
 One *update* runs `trials_per_update` episodes side by side with the same readout weights
 (paper: update every two trials), sums their e-prop gradients and applies them through optax.

@@ -22,7 +22,7 @@ from airhockey_jax.config import (
     ReadoutVariant,
     TableConfig,
 )
-from airhockey_jax.running.runner import PhysicsError, Runner
+from airhockey_jax.running.runner import PhysicsError, Runner, lane_axis, seed_keys
 from airhockey_jax.sweep import execute
 from airhockey_jax.task.env import AirHockeyEnv
 from airhockey_jax.train import conditions_pytree, make_train
@@ -131,6 +131,21 @@ def test_the_chunks_evaluation_plays_the_episodes_of_episode(auto_reset):
     again, m2 = r.run_chunk(kept, r.conditions)
     np.testing.assert_array_equal(np.asarray(after.weights), np.asarray(again.weights))
     assert all(np.array_equal(np.asarray(m[k]), np.asarray(m2[k])) for k in m)
+
+
+def test_lane_axis_is_conditions_by_seeds():
+    """Lane c * n_seeds + s holds condition c and seed s's key (`lane_axis`: the runner's and the
+    MLP baseline's lanes)."""
+    run = tiny_run(n_seeds=3)
+    conds = conditions_pytree(run)
+    keys, lanes = lane_axis(run, conds)
+    seeds = np.asarray(jax.random.key_data(seed_keys(run)))
+    assert keys.shape[0] == 6 and not np.array_equal(seeds[0], seeds[1])
+    for c in range(2):
+        for s in range(3):
+            np.testing.assert_array_equal(np.asarray(keys[c * 3 + s]), seeds[s])
+            for lane, cond in zip(jax.tree.leaves(lanes), jax.tree.leaves(conds)):
+                np.testing.assert_array_equal(np.asarray(lane[c * 3 + s]), np.asarray(cond[c]))
 
 
 def test_vmapped_trainer_equals_separate_runs(tiny):

@@ -33,7 +33,7 @@ import optax
 from airhockey_jax.baselines import command
 from airhockey_jax.baselines.command import check_finite, write_results
 from airhockey_jax.config import EnvConfig, MlpBaselineConfig, ReadoutConfig, RunConfig
-from airhockey_jax.running.runner import compiler_options, seed_keys
+from airhockey_jax.running.runner import compiler_options, lane_axis
 from airhockey_jax.task.env import AirHockeyEnv, Episode, Transition, rollout, start
 from airhockey_jax.train import Condition, Tally, conditions_pytree
 from airhockey_jax.tree import tree_where
@@ -162,10 +162,10 @@ def run(run_cfg: RunConfig, out_dir: str, log=print) -> dict:
     t0 = time.perf_counter()
     cfg = run_cfg.mlp
     fns = make_train(run_cfg.env, cfg, run_cfg.agent.readout, run_cfg.n_episodes)
-    conds = conditions_pytree(run_cfg)
-    keys = seed_keys(run_cfg)  # the sweep's reservoir-seed keys, one per seed
+    # the sweep's lanes (conditions x seeds, its reservoir-seed keys), one vmap
+    keys, conds = lane_axis(run_cfg, conditions_pytree(run_cfg))
     options = dict(compiler_options(run_cfg, jax.default_backend())) or None  # the sweep's XLA options
-    lanes = jax.jit(jax.vmap(jax.vmap(fns.train, (0, None)), (None, 0)), compiler_options=options)  # (conditions, seeds)
+    lanes = jax.jit(jax.vmap(lambda k, c: fns.train(jax.random.wrap_key_data(k), c)), compiler_options=options)
     _, metrics = jax.device_get(lanes(keys, conds))
     C, S = len(run_cfg.conditions), run_cfg.n_seeds
     grid = {k: np.asarray(v).reshape(C, S, -1) for k, v in metrics.items()}

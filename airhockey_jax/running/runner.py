@@ -49,6 +49,16 @@ def seed_keys(run: RunConfig):
     return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run.seed), s))(jnp.arange(run.n_seeds))
 
 
+def lane_axis(run: RunConfig, per_condition):
+    """Conditions x seeds flattened into one lane axis, lane c * n_seeds + s: (the seeds' key data
+    (C S, ...), `per_condition` (a pytree of (C, ...) arrays) repeated per seed). A program vmapped
+    once over the lanes has its loops' bodies batched once; under nested vmaps (conditions, then
+    seeds) JAX batches every loop body again at each level, which only lengthens the tracing."""
+    C, S = len(run.conditions), run.n_seeds
+    return (jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)),
+            jax.tree.map(lambda x: jnp.repeat(jnp.asarray(x), S, axis=0), per_condition))
+
+
 class Programs(NamedTuple):
     """A run's jitted programs over the lane axis (see `Runner`)."""
 
@@ -160,9 +170,8 @@ class Runner:
                              compiler_options(run, devices[0].platform))
         self.mesh = programs.lanes.mesh
         place = lambda tree: jax.device_put(tree, programs.lanes)
-        conds = conditions_pytree(run)
-        self.conditions = place(jax.tree.map(lambda x: jnp.repeat(x, S, axis=0), conds))
-        self.keys = place(jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)))
+        keys, conds = lane_axis(run, conditions_pytree(run))
+        self.conditions, self.keys = place(conds), place(keys)
         self.fns, self.init, self.chunk = programs.fns, programs.init, programs.chunk
         self.evaluate_agents = programs.evaluate_agents
         self.weights_finite = programs.weights_finite
