@@ -300,7 +300,9 @@ class ReservoirConfig:
     # before its first action (0: both start at rest, as the paper's per-episode reset reads)
     preroll_windows: int = 0
     scan_unroll: int = 20  # time steps per loop iteration of window_form=scan (speed only, same result)
-    # the window's time loop (speed only, the same numbers): "scan" (lax.scan, scan_unroll steps
+    # the window's time loop (speed only, the same numbers bit for bit at the control step's 20
+    # steps, tests/test_reservoir.py; at other window lengths LLVM may contract the two forms'
+    # multiply-adds differently, an ulp in a few currents): "scan" (lax.scan, scan_unroll steps
     # an iteration), "fused" (the steps written out, all of the window's outputs from one XLA
     # kernel: reservoir.fused_steps) or "auto" (fused on every platform: faster on the CPU and on a
     # GPU, experiments/benchmarks/README.md; run_window chooses, so a run's recorded config keeps "auto")

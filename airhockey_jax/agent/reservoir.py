@@ -223,7 +223,8 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
     at a time (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll`
     steps (`"fused"`: one XLA kernel a block; the window of a control step is one block), which
     with the multiplicities' product sums its terms (`synapse_terms`) inside the kernel. The
-    two forms give the same numbers.
+    two forms give the same numbers bit for bit at the control step's 20 steps (on the CPU at
+    other lengths LLVM may contract their multiply-adds differently: an ulp in a few currents).
     """
     cfg = cfg.resolve(jax.default_backend())
     n_steps = in_spikes.shape[0]
