@@ -136,7 +136,10 @@ def make_ppo(run_cfg: RunConfig):
 
     stacked = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *params)
     options = dict(compiler_options(run_cfg, jax.default_backend())) or None  # the sweep's XLA options
-    train = jax.jit(jax.vmap(jax.vmap(lane, (0, None)), (0, 0)), compiler_options=options)  # (conditions, seeds)
+    # (conditions, seeds) as nested vmaps, not one lane axis (`running.runner.lane_axis`, which
+    # traces faster): with one batch axis rejax's batched matmuls round otherwise, and the
+    # returns would move in their fifth digit
+    train = jax.jit(jax.vmap(jax.vmap(lane, (0, None)), (0, 0)), compiler_options=options)
     return lambda keys: train(keys, stacked)
 
 
