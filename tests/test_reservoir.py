@@ -114,17 +114,19 @@ def test_active_inputs_give_the_full_sum_and_nan_beyond_the_bound():
     spikes[:, active] = np.asarray(jax.random.uniform(jax.random.key(6), (20, 24)) < 0.4, np.float32)
     spikes[0, active] = 1.0  # all 24 spike
     full = dataclasses.replace(cfg, compact_inputs=False)
-    current = lambda c, k: np.asarray(jax.jit(lambda s: res.input_current(s, p, c, k), compiler_options=BIT_FOR_BIT)(spikes))
+    # the sums compared bit for bit compile at BIT_FOR_BIT's level; the NaN checks at the suite's
+    current = lambda c, k, opts=BIT_FOR_BIT: np.asarray(jax.jit(lambda s: res.input_current(s, p, c, k),
+                                                                compiler_options=opts)(spikes))
     np.testing.assert_array_equal(current(cfg, 24), current(full, None))
-    assert np.isnan(current(cfg, 23)).all()
-    run = lambda c, form, k: jax.jit(lambda s, key: res.run_window(
-        res.init_state(c), s, p, dataclasses.replace(c, window_form=form), key, k), compiler_options=BIT_FOR_BIT)(spikes, jax.random.key(1))
+    assert np.isnan(current(cfg, 23, None)).all()
+    run = lambda c, form, k, opts=BIT_FOR_BIT: jax.jit(lambda s, key: res.run_window(
+        res.init_state(c), s, p, dataclasses.replace(c, window_form=form), key, k), compiler_options=opts)(spikes, jax.random.key(1))
     scan = run(full, "scan", None)
     assert float(scan[1].sum()) > 20
     for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(run(cfg, "fused", 24))):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     for form in ("scan", "fused"):
-        assert np.isnan(np.asarray(run(cfg, form, 23)[1])).all()
+        assert np.isnan(np.asarray(run(cfg, form, 23, None)[1])).all()
 
 
 def test_noise_option():
