@@ -1,13 +1,19 @@
-"""Where the CPU time of one training chunk goes, by the source function each of XLA's fused
+"""Where the time of one training chunk goes, by the source function each of XLA's fused
 kernels comes from: the benchmarks' workload (`benchmarks.workload.bench_run`), one timed call
-traced with `jax.profiler` (Perfetto JSON), each kernel's self time attributed to the innermost
+traced with `jax.profiler` (Perfetto JSON), each kernel's time attributed to the innermost
 source frame XLA's metadata names for it.
 
     python experiments/benchmarks/profile_chunk.py --lanes 256 --neurons 1020 --top 20
 
-Prints a table: source (file:function), share of the traced kernels' self time, kernels, calls.
-The tracer keeps its first million events, so a long chunk is profiled over its first control
-steps; the shares are of what it kept.
+Which events are kernels (`kernel_times`): on a GPU the device's stream lines, where each
+kernel runs once and nothing nests (the device's op lines repeat the kernels under their HLO
+ops, a `while` spanning its whole body); on the CPU every complete event, by self time (the
+host threads nest). Control-flow ops (`while`, `conditional`, `call`) hold no time of their own.
+Prints a table: source (file:function), share of the kernels' time, kernels, calls; then the
+largest kernels, those XLA's metadata does not name (a Pallas/Triton or cuBLAS kernel on a GPU)
+under their own names, and the lines the time was read from. The tracer keeps its first
+million events, so a long chunk is profiled over its first control steps; the shares are of
+what it kept.
 """
 
 from __future__ import annotations
@@ -69,6 +75,31 @@ def self_times(events: list) -> collections.Counter:
     return out
 
 
+CONTROL_FLOW = re.compile(r"^(while|conditional|call)(\.\d+)?$")
+
+
+def line_names(events: list) -> dict:
+    """(pid, tid) -> 'process / thread' from the trace's metadata events."""
+    procs = {e["pid"]: e.get("args", {}).get("name", "") for e in events
+             if e.get("ph") == "M" and e.get("name") == "process_name"}
+    return {(e["pid"], e.get("tid")): f"{procs.get(e['pid'], '?')} / {e.get('args', {}).get('name', '')}"
+            for e in events if e.get("ph") == "M" and e.get("name") == "thread_name"}
+
+
+def kernel_times(events: list) -> tuple:
+    """(kernel name -> us, the lines read): a GPU's stream lines, each kernel's duration (they do
+    not nest), where the trace has them; else every line's self times (`self_times`)."""
+    names = line_names(events)
+    streams = {k for k, n in names.items() if "/device:GPU" in n and "Stream" in n.split(" / ")[-1]}
+    if streams:
+        out = collections.Counter()
+        for e in events:
+            if e.get("ph") == "X" and (e["pid"], e["tid"]) in streams:
+                out[e["name"]] += e.get("dur", 0)
+        return out, sorted(names[k] for k in streams)
+    return self_times(events), ["every line (self times)"]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--lanes", type=int, default=256)
@@ -88,18 +119,22 @@ def main() -> None:
     trace = glob.glob(os.path.join(out_dir, "plugins", "profile", "*", "perfetto_trace.json.gz"))[0]
     events = json.load(gzip.open(trace))
     events = events["traceEvents"] if isinstance(events, dict) else events
-    selft = self_times(events)
+    times, lines = kernel_times(events)
     calls = collections.Counter(e["name"] for e in events if e.get("ph") == "X")
-    kernels = {n: t for n, t in selft.items() if n in where}
-    total = sum(kernels.values())
+    times = {n: t for n, t in times.items() if not CONTROL_FLOW.match(n)}
+    # a GPU kernel is named after its HLO instruction with "." as "_" (loop_add_fusion_1)
+    where.update({n.replace(".", "_"): w for n, w in list(where.items()) if n.replace(".", "_") not in where})
+    kernels = {n: t for n, t in times.items() if n in where}
+    unnamed = {n: t for n, t in times.items() if n not in where and not n.startswith("$")}  # "$...": Python frames
+    total = sum(kernels.values()) + (sum(unnamed.values()) if lines[0] != "every line (self times)" else 0)
     by_src, n_k, n_c = collections.Counter(), collections.Counter(), collections.Counter()
     for n, t in kernels.items():
         src = where[n].rsplit(":", 1)[0]
         by_src[src] += t
         n_k[src] += 1
         n_c[src] += calls[n]
-    print(f"{args.lanes} lanes, {args.neurons} neurons: one update {wall:.2f} s; traced kernels' self time "
-          f"{total / 1e6:.2f} s of {len(events)} events ({len(kernels)} kernels)")
+    print(f"{args.lanes} lanes, {args.neurons} neurons: one update {wall:.2f} s; traced kernels' time "
+          f"{total / 1e6:.2f} s of {len(events)} events ({len(kernels)} kernels named by XLA's metadata)")
     print("| source (file:function) | share of kernel time | kernels | calls |")
     print("|---|---|---|---|")
     for src, t in by_src.most_common(args.top):
@@ -107,6 +142,11 @@ def main() -> None:
     print("| (largest kernels) | | | |")
     for n, t in sorted(kernels.items(), key=lambda kv: -kv[1])[:8]:
         print(f"| {n} ({where[n]}) | {100 * t / total:.1f} % | 1 | {calls[n]} |")
+    if lines[0] != "every line (self times)":  # on the CPU the unnamed events are the runtime's own
+        print("| (kernels the metadata does not name) | | | |")
+        for n, t in sorted(unnamed.items(), key=lambda kv: -kv[1])[:8]:
+            print(f"| {n[:90]} | {100 * t / total:.1f} % | 1 | {calls[n]} |")
+    print("time read from: " + "; ".join(lines))
 
 
 if __name__ == "__main__":
