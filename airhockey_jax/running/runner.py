@@ -53,10 +53,11 @@ def lane_axis(run: RunConfig, per_condition):
     """Conditions x seeds flattened into one lane axis, lane c * n_seeds + s: (the seeds' key data
     (C S, ...), `per_condition` (a pytree of (C, ...) arrays) repeated per seed). A program vmapped
     once over the lanes has its loops' bodies batched once; under nested vmaps (conditions, then
-    seeds) JAX batches every loop body again at each level, which only lengthens the tracing."""
+    seeds) JAX batches every loop body again at each level, which only lengthens the tracing.
+    Host (NumPy) arrays: copying values needs no compiled program."""
     C, S = len(run.conditions), run.n_seeds
-    return (jnp.tile(jax.random.key_data(seed_keys(run)), (C, 1)),
-            jax.tree.map(lambda x: jnp.repeat(jnp.asarray(x), S, axis=0), per_condition))
+    return (np.tile(np.asarray(jax.random.key_data(seed_keys(run))), (C, 1)),
+            jax.tree.map(lambda x: np.repeat(np.asarray(x), S, axis=0), per_condition))
 
 
 class Programs(NamedTuple):
