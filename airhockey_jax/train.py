@@ -35,6 +35,7 @@ from typing import Callable, NamedTuple
 import chex
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optax
 
 from airhockey_jax.agent import encoder as enc
@@ -71,7 +72,7 @@ def conditions_pytree(run: RunConfig) -> Condition:
                                                      c.sensor_delay_steps),
                        mismatch_cv=jnp.float32(run.agent.reservoir.mismatch_cv if c.mismatch_cv is None else c.mismatch_cv))
              for c in run.conditions]
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *conds)
+    return jax.tree.map(lambda *xs: jax.device_put(np.stack([np.asarray(x) for x in xs])), *conds)  # stacked on the host
 
 
 @chex.dataclass

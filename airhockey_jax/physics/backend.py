@@ -61,7 +61,7 @@ class SubstepLoop:
         self.cfg, self.mj_model = cfg, mj_model
         m = np.zeros((mj_model.nv, mj_model.nv))
         mujoco.mj_fullM(mj_model, data0, m)
-        f = lambda x: jnp.asarray(x, jnp.float32)
+        f = lambda x: jax.device_put(np.asarray(x, np.float32))  # rounded to float32 on the host
         self._rest = dict(qacc_warmstart=f(data0.qacc_warmstart), arm_mass=f(m[:3, :3]), arm_bias=f(data0.qfrc_bias[:3]))
 
     def init(self, qpos, qvel) -> PhysicsState:

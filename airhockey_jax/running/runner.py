@@ -46,7 +46,19 @@ class LearningError(RuntimeError):
 
 
 def seed_keys(run: RunConfig):
-    return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(run.seed), s))(jnp.arange(run.n_seeds))
+    """The run's seed keys fold_in(key(run.seed), s), s = 0 .. n_seeds - 1: one program."""
+    return _seed_keys(run.seed, run.n_seeds)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _seed_keys(seed: int, n_seeds: int):
+    return jax.vmap(lambda s: jax.random.fold_in(jax.random.key(seed), s))(jnp.arange(n_seeds))
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _eval_key(seed: int):
+    """The evaluation episodes' key of a run with this seed (`Runner.eval_key`)."""
+    return jax.random.fold_in(jax.random.key(seed), 10_000_019)
 
 
 def lane_axis(run: RunConfig, per_condition):
@@ -178,8 +190,8 @@ class Runner:
         self.weights_finite = programs.weights_finite
         # any subset of lanes (state and conditions picked alike) gets the same evaluation keys; the
         # key is an argument, not a constant, so runs that differ only in seed share the program
-        self.eval_key = jax.random.fold_in(jax.random.key(run.seed), 10_000_019)
-        self.training, self.evaluating = jnp.asarray(False), jnp.asarray(True)
+        self.eval_key = _eval_key(run.seed)
+        self.training, self.evaluating = jax.device_put(np.asarray(False)), jax.device_put(np.asarray(True))
 
     def run_chunk(self, state, conditions):
         """One training chunk: (state, per-episode metrics (L, updates, trials)); donates `state`."""
