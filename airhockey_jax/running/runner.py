@@ -61,6 +61,13 @@ def _eval_key(seed: int):
     return jax.random.fold_in(jax.random.key(seed), 10_000_019)
 
 
+@functools.partial(jax.jit, static_argnums=1)
+def _lane_episodes(ev, n: int):
+    """`Evaluation.episodes(n)` of every lane, as one program (eagerly, each leaf's reshape and
+    slice would compile its own)."""
+    return jax.vmap(lambda e: e.episodes(n))(ev)
+
+
 def lane_axis(run: RunConfig, per_condition):
     """Conditions x seeds flattened into one lane axis, lane c * n_seeds + s: (the seeds' key data
     (C S, ...), `per_condition` (a pytree of (C, ...) arrays) repeated per seed). A program vmapped
@@ -203,7 +210,7 @@ class Runner:
         (state, (summaries, EvalSteps)) with (L, episodes[, steps]) leaves; donates `state` and
         returns it unchanged."""
         state, _, ev = self.chunk(state, conditions, self.eval_key, self.evaluating)
-        return state, jax.vmap(lambda e: e.episodes(self.run.eval_episodes))(ev)
+        return state, _lane_episodes(ev, self.run.eval_episodes)
 
     def evaluate(self, state):
         """`evaluate_lanes` on all of the run's lanes."""
