@@ -87,17 +87,18 @@ def line_names(events: list) -> dict:
 
 
 def kernel_times(events: list) -> tuple:
-    """(kernel name -> us, the lines read): a GPU's stream lines, each kernel's duration (they do
-    not nest), where the trace has them; else every line's self times (`self_times`)."""
+    """(kernel name -> us, the GPU stream lines read): a GPU's stream lines, each kernel's duration
+    (they do not nest), where the trace has them; else every line's self times (`self_times`) and
+    no stream lines."""
     names = line_names(events)
     streams = {k for k, n in names.items() if "/device:GPU" in n and "Stream" in n.split(" / ")[-1]}
-    if streams:
-        out = collections.Counter()
-        for e in events:
-            if e.get("ph") == "X" and (e["pid"], e["tid"]) in streams:
-                out[e["name"]] += e.get("dur", 0)
-        return out, sorted(names[k] for k in streams)
-    return self_times(events), ["every line (self times)"]
+    if not streams:
+        return self_times(events), []
+    out = collections.Counter()
+    for e in events:
+        if e.get("ph") == "X" and (e["pid"], e["tid"]) in streams:
+            out[e["name"]] += e.get("dur", 0)
+    return out, sorted(names[k] for k in streams)
 
 
 def main() -> None:
@@ -119,14 +120,14 @@ def main() -> None:
     trace = glob.glob(os.path.join(out_dir, "plugins", "profile", "*", "perfetto_trace.json.gz"))[0]
     events = json.load(gzip.open(trace))
     events = events["traceEvents"] if isinstance(events, dict) else events
-    times, lines = kernel_times(events)
+    times, streams = kernel_times(events)
     calls = collections.Counter(e["name"] for e in events if e.get("ph") == "X")
     times = {n: t for n, t in times.items() if not CONTROL_FLOW.match(n)}
     # a GPU kernel is named after its HLO instruction with "." as "_" (loop_add_fusion_1)
     where.update({n.replace(".", "_"): w for n, w in list(where.items()) if n.replace(".", "_") not in where})
     kernels = {n: t for n, t in times.items() if n in where}
     unnamed = {n: t for n, t in times.items() if n not in where and not n.startswith("$")}  # "$...": Python frames
-    total = sum(kernels.values()) + (sum(unnamed.values()) if lines[0] != "every line (self times)" else 0)
+    total = sum(kernels.values()) + (sum(unnamed.values()) if streams else 0)
     by_src, n_k, n_c = collections.Counter(), collections.Counter(), collections.Counter()
     for n, t in kernels.items():
         src = where[n].rsplit(":", 1)[0]
@@ -142,11 +143,11 @@ def main() -> None:
     print("| (largest kernels) | | | |")
     for n, t in sorted(kernels.items(), key=lambda kv: -kv[1])[:8]:
         print(f"| {n} ({where[n]}) | {100 * t / total:.1f} % | 1 | {calls[n]} |")
-    if lines[0] != "every line (self times)":  # on the CPU the unnamed events are the runtime's own
+    if streams:  # on the CPU the unnamed events are the runtime's own
         print("| (kernels the metadata does not name) | | | |")
         for n, t in sorted(unnamed.items(), key=lambda kv: -kv[1])[:8]:
             print(f"| {n[:90]} | {100 * t / total:.1f} % | 1 | {calls[n]} |")
-    print("time read from: " + "; ".join(lines))
+    print("time read from: " + ("; ".join(streams) if streams else "every line (self times)"))
 
 
 if __name__ == "__main__":

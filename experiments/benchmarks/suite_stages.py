@@ -48,7 +48,7 @@ def pytest_runtest_logfinish(nodeid, location):
     _current["test"] = "between"
 
 
-def pytest_sessionfinish(session):
+def pytest_unconfigure(config):
     out = os.environ.get("SUITE_STAGES_OUT")
     if not out:
         return
@@ -71,7 +71,7 @@ def report(folder: str, n: int = 25) -> None:
         total = {s: sum(t.get(s, 0.0) for t in per_test.values()) for s in STAGES.values()}
         print(f"{worker}: " + ", ".join(f"{s} {v:.1f} s" for s, v in total.items()) + f" ({len(per_test)} tests)")
         rows += [(sum(t.values()), worker, test, t) for test, t in per_test.items()]
-    print(f"\n| test | worker | trace s | lower s | xla s |\n|---|---|---|---|---|")
+    print("\n| test | worker | trace s | lower s | xla s |\n|---|---|---|---|---|")
     for _, worker, test, t in sorted(rows, reverse=True)[:n]:
         print(f"| {test} | {worker} | " + " | ".join(f"{t.get(s, 0.0):.2f}" for s in STAGES.values()) + " |")
 
