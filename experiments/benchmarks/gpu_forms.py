@@ -1,8 +1,8 @@
 """Where a GPU lane-step's time goes, and what each program form costs in compile and run time.
 
     python experiments/benchmarks/gpu_forms.py physics FORM LANES [KEY=VALUE ...]   # the physics control step alone
-    python experiments/benchmarks/gpu_forms.py agent WINDOW_FORM INPUT_PRODUCT LANES   # the decision alone
-    python experiments/benchmarks/gpu_forms.py window-check LANES   # scan vs fused window, max |diff|
+    python experiments/benchmarks/gpu_forms.py agent WINDOW_FORM INPUT_PRODUCT LANES [KEY=VALUE ...]   # the decision alone
+    python experiments/benchmarks/gpu_forms.py window-check LANES [INPUT_PRODUCT]   # scan vs fused window, max |diff|
 
 `physics` and `agent` jit one piece of `+experiment=paper`'s step (`benchmarks.compile.piece_fns`'s
 physics or agent decision) over LANES lanes of reset states and print one JSON line: compile
@@ -77,28 +77,31 @@ def physics(form: str, lanes: int, *overrides: str):
     print(json.dumps(dict(piece="physics", form=form, overrides=list(overrides), **_time(f, s))), flush=True)
 
 
-def agent(window_form: str, input_product: str, lanes: int):
+def agent(window_form: str, input_product: str, lanes: int, *overrides: str):
     run, runner, env, cond = _paper(f"agent.reservoir.window_form={window_form}",
-                                    f"agent.reservoir.input_product={input_product}")
+                                    f"agent.reservoir.input_product={input_product}", *overrides)
     act, a, obs, state, keys = _agent_lanes(run, runner, env, cond, lanes)
     print(json.dumps(dict(piece="agent_act", window_form=window_form, input_product=input_product,
-                          **_time(act, a, obs, state.weights, state.reservoir, keys))), flush=True)
+                          overrides=list(overrides), **_time(act, a, obs, state.weights, state.reservoir, keys))),
+          flush=True)
 
 
-def window_check(lanes: int):
-    """The fused window under each `fused_kernel` against the scan: max |diff| of 10 chained decisions."""
+def window_check(lanes: int, input_product: str = "auto"):
+    """The fused window under each `fused_kernel` against the scan: max |diff| of 10 chained
+    decisions, under `input_product` (pallas: the multiplicities', whatever it is given)."""
     forms = {"scan": ("window_form=scan",), "one_kernel": ("window_form=fused", "fused_kernel=one_kernel"),
-             "xla": ("window_form=fused", "fused_kernel=xla")}
+             "xla": ("window_form=fused", "fused_kernel=xla"), "pallas": ("window_form=fused", "fused_kernel=pallas")}
     outs = {}
     for name, sets in forms.items():
-        run, runner, env, cond = _paper(*(f"agent.reservoir.{s}" for s in sets))
+        product = "multiplicities" if name == "pallas" and input_product == "weights" else input_product
+        run, runner, env, cond = _paper(*(f"agent.reservoir.{s}" for s in (*sets, f"input_product={product}")))
         act, a, obs, state, _ = _agent_lanes(run, runner, env, cond, lanes)
         outs[name] = []
         for t in range(10):  # the observations scaled step by step, so each window differs
             o = jax.tree.map(lambda x: x * (1.0 + 0.05 * t), obs)
             a, pi, action = act(a, o, state.weights, state.reservoir, jax.random.split(jax.random.key(t + 1), lanes))
             outs[name].append(jax.device_get((a, pi, action)))
-    for name in ("one_kernel", "xla"):
+    for name in ("one_kernel", "xla", "pallas"):
         diffs = [max(float(np.max(np.abs(np.asarray(x, np.float64) - np.asarray(y, np.float64))))
                      for x, y in zip(jax.tree.leaves(ra), jax.tree.leaves(rb))) for ra, rb in zip(outs["scan"], outs[name])]
         print(json.dumps(dict(check=f"window scan vs fused ({name})", lanes=lanes, max_abs_diff_per_decision=diffs)),
