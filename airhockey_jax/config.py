@@ -259,7 +259,7 @@ class EncoderConfig:
 
 RESERVOIR_MODELS = ("adex", "rate", "none")  # the names of agent.WINDOWS
 WINDOW_FORMS = ("scan", "fused", "auto")  # reservoir.window_form: how run_window runs the time loop
-FUSED_KERNELS = ("one_kernel", "xla", "pallas", "auto")  # reservoir.fused_kernel: how the fused window becomes one kernel
+FUSED_KERNELS = ("one_kernel", "xla", "auto")  # reservoir.fused_kernel: how the fused window becomes one kernel
 INPUT_PRODUCTS = ("weights", "multiplicities", "auto")  # reservoir.input_product: reservoir.input_current's form
 
 
@@ -311,11 +311,8 @@ class ReservoirConfig:
     # only, the same numbers): "one_kernel" (through one variadic reduction, one_kernel.py: XLA's
     # CPU compiler otherwise gives each output its own kernel), "xla" (XLA's own multi-output
     # fusion, which on a GPU computes them in one kernel, where one_kernel's reduction evaluates
-    # the window for both of its copies), "pallas" (agent/window_kernel.py: one Pallas kernel
-    # that also forms the multiplicities' input currents, so they never reach memory; equal to
-    # the others to float rounding, hence recorded in a run's config; needs the multiplicities'
-    # product, which "auto" then picks, and noise_pA = 0; Pallas's interpreter off a GPU) or
-    # "auto" (one_kernel on the CPU, else xla: experiments/benchmarks/README.md, 2026-12-25 H100 record)
+    # the window for both of its copies) or "auto" (one_kernel on the CPU, else xla:
+    # experiments/benchmarks/README.md, 2026-12-25 H100 record)
     fused_kernel: str = "auto"
     # the window's input currents tau_syn sum_j w_ij S_j (reservoir.input_current): "weights"
     # (the float32 spikes x weights product: each neuron's sum rounded synapse by synapse, in the
@@ -347,8 +344,7 @@ class ReservoirConfig:
         cpu = platform == "cpu"
         form = "fused" if self.window_form == "auto" else self.window_form
         kernel = ("one_kernel" if cpu else "xla") if self.fused_kernel == "auto" else self.fused_kernel
-        product = ("multiplicities" if cpu or kernel == "pallas" else "weights") if self.input_product == "auto" \
-            else self.input_product
+        product = ("multiplicities" if cpu else "weights") if self.input_product == "auto" else self.input_product
         return dataclasses.replace(self, window_form=form, fused_kernel=kernel, input_product=product)
 
     def window_steps(self, control_dt_s: float) -> int:
@@ -372,9 +368,6 @@ class ReservoirConfig:
         check(self.window_form in WINDOW_FORMS, f"reservoir.window_form must be one of {WINDOW_FORMS}, got {self.window_form!r}")
         check(self.fused_kernel in FUSED_KERNELS,
               f"reservoir.fused_kernel must be one of {FUSED_KERNELS}, got {self.fused_kernel!r}")
-        check(self.fused_kernel != "pallas" or (self.input_product != "weights" and self.noise_pA == 0.0),
-              "reservoir.fused_kernel=pallas forms the multiplicities' currents without noise: set "
-              "reservoir.input_product to multiplicities or auto and reservoir.noise_pA=0, or another fused_kernel")
         check(self.input_product in INPUT_PRODUCTS,
               f"reservoir.input_product must be one of {INPUT_PRODUCTS}, got {self.input_product!r}")
         check(self.max_multiplicity <= 127, "reservoir.max_multiplicity must be <= 127 (stored as int8)")

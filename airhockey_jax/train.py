@@ -327,11 +327,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             return ev.replace(summary=jax.tree.map(lambda m, v: m.at[row].set(v, mode="drop"), ev.summary, tally))
 
         def body(carry):
-            st, pair, ended, metrics, ev, i = carry
-            # the next pair where both trials ended last step: chosen here, where the step's
-            # kernels read the carry, rather than after the step (one more pass over every
-            # trial's neurons and sums a step); the same values
-            pair = tree_where(ended, new_pair(st, i), pair)
+            st, pair, metrics, ev, i = carry
             trials, out = jax.vmap(lambda c, t, k: loop_body(k, st.weights, reservoir, condition)(c, t))(
                 pair.trials, pair.t, pair.k_steps)
             both = trials.episode.ended.all()
@@ -339,17 +335,18 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             if n_eval:
                 ev = record(ev, jnp.where(evaluating, i, n_pairs), pair.t[0], out, tally, both)
             pair = pair.replace(trials=trials, t=pair.t + 1)
-            # the update is computed every step and kept only where both ended
+            # the update and the next pair are computed every step and kept only where both ended
             st2 = apply_grads(st, trials.learner.rule, tally.ret, pair.key, condition.rule)
             metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, tally)
             learned = both & jnp.logical_not(evaluating)
             st = tree_where(learned, st2, st)
-            return st, pair, both, tree_where(learned, metrics2, metrics), ev, i + both.astype(jnp.int32)
+            return (st, tree_where(both, new_pair(st, i + 1), pair), tree_where(learned, metrics2, metrics), ev,
+                    i + both.astype(jnp.int32))
 
         last = jnp.where(evaluating, n_pairs, n_updates)
-        carry = vary_with((state, new_pair(state, 0), jnp.bool_(False), tallies(n_updates), no_evaluation(n_eval),
-                           jnp.zeros((), jnp.int32)), jax.random.key_data(state.key)[0])
-        state, _, _, metrics, ev, _ = jax.lax.while_loop(lambda c: c[5] < last, body, carry)
+        carry = vary_with((state, new_pair(state, 0), tallies(n_updates), no_evaluation(n_eval), jnp.zeros((), jnp.int32)),
+                          jax.random.key_data(state.key)[0])
+        state, _, metrics, ev, _ = jax.lax.while_loop(lambda c: c[4] < last, body, carry)
         return state, metrics, ev
 
     def run(state: TrainState, condition: Condition, n_updates: int):

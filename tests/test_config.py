@@ -102,17 +102,6 @@ def test_reservoir_window_form_chosen_by_platform():
     # the option existed compare equal to it)
     recorded = build_run_config(to_dict(RunConfig())).agent.reservoir
     assert (recorded.window_form, recorded.fused_kernel) == ("auto", "auto")
-    # the Pallas window forms the multiplicities' currents (auto picks them on any platform) without
-    # noise; it differs by float rounding, so a run records it
-    pallas = dataclasses.replace(auto, fused_kernel="pallas")
-    assert (pallas.resolve("gpu").input_product, pallas.resolve("cpu").input_product) == ("multiplicities",) * 2
-    for bad in (dict(input_product="weights"), dict(noise_pA=10.0)):
-        with pytest.raises(ConfigError, match="fused_kernel=pallas"):
-            dataclasses.replace(pallas, **bad).validate()
-    data = to_dict(RunConfig())
-    data["agent"]["reservoir"]["fused_kernel"] = "pallas"
-    recorded = build_run_config(data).agent.reservoir
-    assert (recorded.fused_kernel, recorded.input_product) == ("pallas", "multiplicities")
 
 
 def test_reservoir_input_product_chosen_by_platform_and_bounded():

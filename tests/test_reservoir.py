@@ -271,22 +271,3 @@ def test_rate_reservoir_is_the_spiking_units_rate_without_spikes():
     np.testing.assert_array_equal(spike_counts[above], np.floor((T - np.ceil(k)) / isi) + 1)  # from rest
     assert (spike_counts[above] <= rate_counts[above] + 1).all() and (rate_counts[above] <= spike_counts[above] * isi / (t_ref[above] + k) + 1).all()
     assert not above.all() and (rate_counts[~above] == 0).all() and (spike_counts[~above] == 0).all()
-
-
-def test_pallas_window_kernel_gives_the_scan_form_s_numbers():
-    """fused_kernel=pallas (agent/window_kernel.py, here in Pallas's interpreter) integrates the
-    window as the scan does: two windows under one vmap (a grid axis; the parameters not
-    batched), 150 neurons (a full block of 128 and a masked one), the inputs' terms over all 60
-    inputs (four 16-byte columns) and over the active ones (`max_active`: two columns)."""
-    cfg = ReservoirConfig(n_neurons=150, weight_pA=300.0, refractory_ms=2.0)
-    p = res.init_params(jax.random.key(0), cfg, 60)
-    states = jax.tree.map(lambda x: jnp.stack([x, x + 100.0 * (x == 0)]), res.init_state(cfg))
-    for n_active, max_active in ((60, None), (20, 24)):
-        spikes = (jax.random.uniform(jax.random.key(n_active), (2, 20, 60)) < 0.3) * (jnp.arange(60) < n_active)
-        spikes = spikes.astype(jnp.float32)
-        run = lambda **kw: jax.jit(jax.vmap(lambda s, x: res.run_window(s, x, p, dataclasses.replace(
-            cfg, input_product="multiplicities", **kw), None, max_active)), compiler_options=BIT_FOR_BIT)(states, spikes)
-        scan, kernel = run(window_form="scan"), run(window_form="fused", fused_kernel="pallas")
-        assert float(scan[1].sum()) > 40 and float(scan[1].max()) >= 2  # neurons spike, some more than once
-        for a, b in zip(jax.tree.leaves(scan), jax.tree.leaves(kernel)):
-            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -27,7 +27,6 @@ import jax
 import jax.numpy as jnp
 
 from airhockey_jax.config import ReservoirConfig
-from airhockey_jax.agent.window_kernel import window_kernel
 from airhockey_jax.one_kernel import one_kernel
 
 
@@ -223,8 +222,7 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
     element-wise neuron dynamics: a `lax.scan` of `neuron_step` unrolled `cfg.scan_unroll` steps
     at a time (`cfg.window_form="scan"`), or of `fused_steps` over blocks of `cfg.scan_unroll`
     steps (`"fused"`: one XLA kernel a block; the window of a control step is one block), which
-    with the multiplicities' product sums its terms (`synapse_terms`) inside the kernel, or under
-    `cfg.fused_kernel="pallas"` the whole window as one Pallas kernel (`window_kernel`). The
+    with the multiplicities' product sums its terms (`synapse_terms`) inside the kernel. The
     two forms give the same numbers bit for bit at the control step's 20 steps (on the CPU at
     other lengths LLVM may contract their multiply-adds differently: an ulp in a few currents).
     """
@@ -244,9 +242,6 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
         state, spikes = jax.lax.scan(body, state, xs, unroll=cfg.scan_unroll)
         return state, jnp.where(overflow, jnp.nan, spikes.sum(0))
 
-    if cfg.fused_kernel == "pallas":  # the whole window in one Pallas kernel (config: multiplicities, no noise)
-        state, counts = pallas_window(state, terms, params, cfg, factors)
-        return state, jnp.where(overflow, jnp.nan, counts)
     # the kernel's input per step: the currents, or the multiplicities' terms summed in it
     if terms is None:
         per_step, shared = currents(in_spikes, params, None), None
@@ -266,26 +261,6 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
         state, tail = steps(state, (per_step[-rest:], None if noise is None else noise[-rest:]))
         counts = counts + tail
     return state, jnp.where(overflow, jnp.nan, counts)
-
-
-def pallas_window(state: NeuronState, terms, params: ReservoirParams, cfg: ReservoirConfig, factors: StepFactors):
-    """`neuron_step` over a window as one Pallas kernel (`window_kernel`): terms = the
-    multiplicities' (counts S (T, K), m (K, N), w (N,)) -> (state, spike counts (N,))."""
-    fields = ("i_mem_pA", "i_syn_pA", "i_ahp_pA", "refractory_left_ms")
-
-    def step(s, i_in, p):
-        gain, threshold, t_ref, syn_decay, ahp_decay, mem_rate = p
-        block = ReservoirParams(in_multiplicity=None, in_weight_pA=None, tau_mem_ms=None, tau_syn_ms=None,
-                                tau_ahp_ms=None, gain_ratio=gain, threshold_pA=threshold, refractory_ms=t_ref)
-        f = StepFactors(syn_decay=syn_decay, ahp_decay=ahp_decay, mem_rate=mem_rate)
-        s, spikes = neuron_step(NeuronState(**dict(zip(fields, s))), i_in, block, cfg, 0.0, f)
-        return tuple(getattr(s, k) for k in fields), spikes
-
-    per_neuron = (params.gain_ratio, params.threshold_pA, params.refractory_ms,
-                  factors.syn_decay, factors.ahp_decay, factors.mem_rate)
-    out, counts = window_kernel(step, tuple(getattr(state, k) for k in fields), per_neuron, *terms,
-                                interpret=jax.default_backend() != "gpu")
-    return NeuronState(**dict(zip(fields, out))), counts
 
 
 def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,

@@ -51,11 +51,11 @@ def _lanes_call(body, n_in: int, n_out: int, interpret: bool, x):
     spec = lambda rows: pl.BlockSpec((rows, BLOCK_LANES), lambda i: (0, i))
     y = pl.pallas_call(kernel, out_shape=jax.ShapeDtypeStruct((rout, padded), x.dtype), grid=(padded // BLOCK_LANES,),
                        in_specs=[spec(rin)], out_specs=spec(rout), interpret=interpret,
-                       compiler_params=None if interpret else triton_params())(xt)
+                       compiler_params=None if interpret else _triton_params())(xt)
     return y.T[:n, :n_out]
 
 
-def triton_params():
+def _triton_params():
     """Triton's compiler parameters (its defaults): they pin Pallas's Triton lowering, which JAX
     releases that default to Mosaic GPU (`jax_pallas_use_mosaic_gpu`) would not pick."""
     from jax.experimental.pallas import triton as pltriton

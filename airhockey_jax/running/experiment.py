@@ -126,10 +126,9 @@ def build_run_config(data: Dict[str, Any]) -> RunConfig:
             raise ConfigError(f"compilation_cache_dir {run.compilation_cache_dir!r} is a file, not a directory")
         run = dataclasses.replace(run, compilation_cache_dir=cache)
     # the "auto" choices that change rounding made for this machine (the physics' forms, the
-    # reservoir's input product, the window's Pallas kernel), so the run's recorded config names
-    # them; the window's other forms give the same numbers and stay "auto"
+    # reservoir's input product), so the run's recorded config names them; the window's form
+    # gives the same numbers either way and stays "auto"
     platform = jax.default_backend()
-    reservoir, chosen = run.agent.reservoir, run.agent.reservoir.resolve(platform)
-    reservoir = dataclasses.replace(reservoir, input_product=chosen.input_product,
-                                    fused_kernel="pallas" if chosen.fused_kernel == "pallas" else reservoir.fused_kernel)
+    reservoir = run.agent.reservoir
+    reservoir = dataclasses.replace(reservoir, input_product=reservoir.resolve(platform).input_product)
     return dataclasses.replace(run, env=run.env.resolve(platform), agent=dataclasses.replace(run.agent, reservoir=reservoir))

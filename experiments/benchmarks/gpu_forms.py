@@ -88,20 +88,19 @@ def agent(window_form: str, input_product: str, lanes: int, *overrides: str):
 
 def window_check(lanes: int, input_product: str = "auto"):
     """The fused window under each `fused_kernel` against the scan: max |diff| of 10 chained
-    decisions, under `input_product` (pallas: the multiplicities', whatever it is given)."""
+    decisions, under `input_product`."""
     forms = {"scan": ("window_form=scan",), "one_kernel": ("window_form=fused", "fused_kernel=one_kernel"),
-             "xla": ("window_form=fused", "fused_kernel=xla"), "pallas": ("window_form=fused", "fused_kernel=pallas")}
+             "xla": ("window_form=fused", "fused_kernel=xla")}
     outs = {}
     for name, sets in forms.items():
-        product = "multiplicities" if name == "pallas" and input_product == "weights" else input_product
-        run, runner, env, cond = _paper(*(f"agent.reservoir.{s}" for s in (*sets, f"input_product={product}")))
+        run, runner, env, cond = _paper(*(f"agent.reservoir.{s}" for s in (*sets, f"input_product={input_product}")))
         act, a, obs, state, _ = _agent_lanes(run, runner, env, cond, lanes)
         outs[name] = []
         for t in range(10):  # the observations scaled step by step, so each window differs
             o = jax.tree.map(lambda x: x * (1.0 + 0.05 * t), obs)
             a, pi, action = act(a, o, state.weights, state.reservoir, jax.random.split(jax.random.key(t + 1), lanes))
             outs[name].append(jax.device_get((a, pi, action)))
-    for name in ("one_kernel", "xla", "pallas"):
+    for name in ("one_kernel", "xla"):
         diffs = [max(float(np.max(np.abs(np.asarray(x, np.float64) - np.asarray(y, np.float64))))
                      for x, y in zip(jax.tree.leaves(ra), jax.tree.leaves(rb))) for ra, rb in zip(outs["scan"], outs[name])]
         print(json.dumps(dict(check=f"window scan vs fused ({name})", lanes=lanes, max_abs_diff_per_decision=diffs)),
