@@ -322,7 +322,8 @@ class ReservoirConfig:
     # an int8 x int8 -> int32 product, exact in any order, times each neuron's weight: one
     # rounding) or "auto" (multiplicities on the CPU, where the int8 product reads a quarter of
     # the weights' bytes, else weights; a run records the form it chose). The two agree to
-    # float rounding; runs written before this option used weights (rundir.VALUE_BEFORE_OPTION)
+    # float32 rounding (TF32's where the weights' product runs as TF32); runs written before this
+    # option used weights (rundir.VALUE_BEFORE_OPTION)
     input_product: str = "auto"
     # the multiplicities' product over the window's active inputs only: the encoder bounds how
     # many generators spike in one window (encoder.max_active_inputs: 24 of 60 by default), so
