@@ -87,18 +87,19 @@ def line_names(events: list) -> dict:
 
 
 def kernel_times(events: list) -> tuple:
-    """(kernel name -> us, the GPU stream lines read): a GPU's stream lines, each kernel's duration
-    (they do not nest), where the trace has them; else every line's self times (`self_times`) and
-    no stream lines."""
+    """(kernel name -> us, kernel name -> calls, the GPU stream lines read): a GPU's stream lines,
+    each kernel's duration (they do not nest) and launches, where the trace has them; else every
+    line's self times (`self_times`) and events, and no stream lines."""
     names = line_names(events)
     streams = {k for k, n in names.items() if "/device:GPU" in n and "Stream" in n.split(" / ")[-1]}
+    read = [e for e in events if e.get("ph") == "X" and (not streams or (e["pid"], e["tid"]) in streams)]
+    calls = collections.Counter(e["name"] for e in read)
     if not streams:
-        return self_times(events), []
+        return self_times(events), calls, []
     out = collections.Counter()
-    for e in events:
-        if e.get("ph") == "X" and (e["pid"], e["tid"]) in streams:
-            out[e["name"]] += e.get("dur", 0)
-    return out, sorted(names[k] for k in streams)
+    for e in read:
+        out[e["name"]] += e.get("dur", 0)
+    return out, calls, sorted(names[k] for k in streams)
 
 
 def main() -> None:
@@ -120,8 +121,8 @@ def main() -> None:
     trace = glob.glob(os.path.join(out_dir, "plugins", "profile", "*", "perfetto_trace.json.gz"))[0]
     events = json.load(gzip.open(trace))
     events = events["traceEvents"] if isinstance(events, dict) else events
-    times, streams = kernel_times(events)
-    calls = collections.Counter(e["name"] for e in events if e.get("ph") == "X")
+    times, calls, streams = kernel_times(events)  # calls from the lines the times come from (a GPU's op
+    # lines repeat its kernels' names)
     times = {n: t for n, t in times.items() if not CONTROL_FLOW.match(n)}
     # a GPU kernel is named after its HLO instruction with "." as "_" (loop_add_fusion_1)
     where.update({n.replace(".", "_"): w for n, w in list(where.items()) if n.replace(".", "_") not in where})
