@@ -200,9 +200,17 @@ def vary_with(tree, ref):
     return jax.tree.map(lambda x: jnp.where(varies, x, x), tree)
 
 
-def make_train(cfg: TrainConfig) -> TrainFns:
+def make_train(cfg: TrainConfig, lane_axis: str | None = None) -> TrainFns:
     """The trainer's pure functions for `cfg`, validated here, where its program is built (the
-    env, the agent and the run's length; nothing below validates again)."""
+    env, the agent and the run's length; nothing below validates again).
+
+    `lane_axis`: the name of the `vmap` axis the caller batches lanes over
+    (`jax.vmap(..., axis_name=lane_axis)`; `run` and `chunk` then run only under it). Given, the
+    auto-reset loop runs while any lane of the batch is unfinished, one predicate for all of them
+    (`lax.psum` over the axis), and a finished lane's further steps change none of its results;
+    without it the loop's predicate is per lane, and JAX's batching of a `while_loop` with a
+    batched predicate selects the whole carry between the step's result and the last at every
+    step. The same results either way."""
     cfg.validate()
     env = AirHockeyEnv(cfg.env)
     agent = Agent(cfg.agent, cfg.env.control_dt_s)
@@ -326,8 +334,11 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             row = jnp.where(both, p, n_pairs)
             return ev.replace(summary=jax.tree.map(lambda m, v: m.at[row].set(v, mode="drop"), ev.summary, tally))
 
+        last = jnp.where(evaluating, n_pairs, n_updates)
+
         def body(carry):
             st, pair, metrics, ev, i = carry
+            active = i < last  # False only for a lane that finished before others of its batch (`lane_axis`)
             trials, out = jax.vmap(lambda c, t, k: loop_body(k, st.weights, reservoir, condition)(c, t))(
                 pair.trials, pair.t, pair.k_steps)
             both = trials.episode.ended.all()
@@ -338,15 +349,18 @@ def make_train(cfg: TrainConfig) -> TrainFns:
             # the update and the next pair are computed every step and kept only where both ended
             st2 = apply_grads(st, trials.learner.rule, tally.ret, pair.key, condition.rule)
             metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, tally)
-            learned = both & jnp.logical_not(evaluating)
+            learned = both & jnp.logical_not(evaluating) & active
             st = tree_where(learned, st2, st)
             return (st, tree_where(both, new_pair(st, i + 1), pair), tree_where(learned, metrics2, metrics), ev,
-                    i + both.astype(jnp.int32))
+                    i + (both & active).astype(jnp.int32))
 
-        last = jnp.where(evaluating, n_pairs, n_updates)
+        def unfinished(carry):
+            going = carry[4] < last
+            return going if lane_axis is None else jax.lax.psum(going.astype(jnp.int32), lane_axis) > 0
+
         carry = vary_with((state, new_pair(state, 0), tallies(n_updates), no_evaluation(n_eval), jnp.zeros((), jnp.int32)),
                           jax.random.key_data(state.key)[0])
-        state, _, metrics, ev, _ = jax.lax.while_loop(lambda c: c[4] < last, body, carry)
+        state, _, metrics, ev, _ = jax.lax.while_loop(unfinished, body, carry)
         return state, metrics, ev
 
     def run(state: TrainState, condition: Condition, n_updates: int):

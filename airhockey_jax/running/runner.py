@@ -116,6 +116,11 @@ def compiler_options(run: RunConfig, platform: str) -> tuple:
             + ((("xla_backend_optimization_level", level),) if level else ()))
 
 
+# the vmap axis the chunk batches its lanes over (`make_train`'s lane_axis: the auto-reset loop's
+# one predicate for all of a device's lanes)
+LANE_AXIS = "lane"
+
+
 @functools.lru_cache(maxsize=8)
 def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devices: tuple,
               options: tuple = ()) -> Programs:
@@ -123,7 +128,7 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
     devices and XLA options (`compiler_options`): the values that fix the programs (seeds,
     conditions and rule values are arguments). Runs that share them in one process share the
     traced programs as well as XLA's compiled ones (JAX's persistent cache keeps only the latter)."""
-    fns = make_train(cfg)
+    fns = make_train(cfg, lane_axis=LANE_AXIS)
     jit = functools.partial(jax.jit, compiler_options=dict(options) or None)
     mesh = Mesh(np.array(devices), ("lanes",))
     lanes = NamedSharding(mesh, P("lanes"))
@@ -141,7 +146,7 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
     # collective inside it (the lanes are independent; under plain jit the auto-reset
     # while_loop's predicate and its per-lane metric writes would be cross-device operations
     # at every control step). One device: the plain vmapped program.
-    chunk = jax.vmap(train_chunk, (0, 0, None, None))
+    chunk = jax.vmap(train_chunk, (0, 0, None, None), axis_name=LANE_AXIS)
     if len(devices) > 1:
         chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P("lanes"), P("lanes"), P(), P()), out_specs=P("lanes"),
                               check_vma=False)

@@ -31,6 +31,7 @@ import time
 import jax
 
 from airhockey_jax.benchmarks.workload import bench_run, bench_trainer
+from airhockey_jax.running.runner import LANE_AXIS
 
 
 def frames_of(hlo: str) -> dict:
@@ -108,8 +109,8 @@ def main() -> None:
     ap.add_argument("--neurons", type=int, default=1020)
     ap.add_argument("--top", type=int, default=20)
     args = ap.parse_args()
-    fns, cond, state, options = bench_trainer(bench_run(args.lanes, 1, args.neurons))
-    f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, 1)), compiler_options=options)
+    fns, cond, state, options = bench_trainer(bench_run(args.lanes, 1, args.neurons), LANE_AXIS)
+    f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, 1), axis_name=LANE_AXIS), compiler_options=options)  # the sweep's form
     compiled = f.lower(state).compile()
     jax.block_until_ready(compiled(state))
     where = frames_of(compiled.as_text())
