@@ -636,6 +636,14 @@ class RunConfig:
     # scalar loops, so a lane's returns differ to float rounding with the lanes that share its
     # program. No effect on a GPU
     cpu_devices: int = 2
+    # the SPMD partitioner of the sweep's programs on a CPU split into host devices (JAX's
+    # jax_use_shardy_partitioner, set at start-up by `runner.use_partitioner`): "gspmd" (XLA's
+    # older partitioner, which JAX deprecates) or "shardy" (JAX's default). The chunk is a
+    # shard_map with every axis manual, so there is nothing to propagate, yet Shardy's pass walks
+    # all of it: the smoke job's chunk spends 1.3 s of its 3.9 s of HLO passes there, and the job
+    # starts about 1.4 s sooner with gspmd, the same episodes.csv (experiments/benchmarks/README.md).
+    # Shardy where this JAX has no GSPMD; no effect on one device or on a GPU
+    cpu_partitioner: str = "gspmd"
     distributed: DistributedConfig = DistributedConfig()
     # JAX's persistent compilation cache for the sweep's programs (None: off). Same results;
     # a rerun, a resume or a run that differs only in values (seed, condition values,
@@ -684,6 +692,8 @@ class RunConfig:
             raise ConfigError(f"n_devices must be >= 0, got {self.n_devices}")
         if self.cpu_devices < 1:
             raise ConfigError(f"cpu_devices must be >= 1, got {self.cpu_devices}")
+        if self.cpu_partitioner not in ("gspmd", "shardy"):
+            raise ConfigError(f"cpu_partitioner must be 'gspmd' or 'shardy', got {self.cpu_partitioner!r}")
         if self.xla_cpu_vector_width not in (0, 128, 256, 512):
             raise ConfigError(f"xla_cpu_vector_width must be 0 (auto), 128, 256 or 512, got {self.xla_cpu_vector_width}")
         if self.xla_cpu_optimization_level not in (0, 1, 2, 3):

@@ -40,6 +40,7 @@ from airhockey_jax.running.runner import (
     quiet_libraries,
     use_compilation_cache,
     use_cpu_devices,
+    use_partitioner,
 )
 
 
@@ -297,6 +298,7 @@ def main(argv=None) -> None:
         jax.distributed.initialize(coordinator_address=d.coordinator_address, num_processes=d.num_processes,
                                    process_id=d.process_id)
     use_compilation_cache(run)
+    use_partitioner(run)
     print(f"airhockey_jax: {run.name}: {len(run.conditions)} condition(s) x {run.n_seeds} seed(s) x "
           f"{run.n_episodes} episodes, {run.agent.reservoir.n_neurons} neurons, {run.env.mjx_impl} physics, on "
           f"{jax.device_count()} {jax.devices()[0].platform} device(s); writing to {out_dir}", flush=True)

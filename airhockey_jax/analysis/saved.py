@@ -37,17 +37,18 @@ def check_finished(run_dir: str, run) -> list:
 
 def load_run(run_dir: str, compilation_cache: bool = False, run=None):
     """(RunConfig, Runner, initial and final TrainState of every lane, metrics (C, S, E)) of a
-    finished run; `compilation_cache`: use the run's persistent compilation cache (CLI only);
+    finished run; `compilation_cache`: use the run's persistent compilation cache and partitioner (CLI only);
     `run`: its `read_run`, where the caller has it."""
     import orbax.checkpoint as ocp
 
     from airhockey_jax.running.checkpoint import restore_checkpoint
-    from airhockey_jax.running.runner import Runner, use_compilation_cache
+    from airhockey_jax.running.runner import Runner, use_compilation_cache, use_partitioner
 
     run = read_run(run_dir) if run is None else run
     steps = check_finished(run_dir, run)
     if compilation_cache:
         use_compilation_cache(run)
+        use_partitioner(run)
     runner = Runner(run)
     fresh = runner.init(runner.keys, runner.conditions)
     manager = ocp.CheckpointManager(os.path.abspath(os.path.join(run_dir, rundir.CHECKPOINTS)))

@@ -17,7 +17,7 @@ from airhockey_jax.benchmarks.record import write_json as _write_json
 from airhockey_jax.benchmarks.throughput import bench_agent, bench_mjx_env, bench_mujoco_rollout, bench_scaling
 from airhockey_jax.benchmarks.workload import PAPER_LANES, TRIALS, apply_overrides, paper_estimate_s
 from airhockey_jax.config import ConfigError, RunConfig
-from airhockey_jax.running.runner import use_cpu_devices
+from airhockey_jax.running.runner import quiet_libraries, use_cpu_devices, use_partitioner
 
 
 def _main_kernels(args):
@@ -87,6 +87,8 @@ def main(argv=None):
     if args.cpu_devices < 1:
         ap.error("--cpu-devices must be >= 1")
     use_cpu_devices(args.cpu_devices)  # before anything starts JAX's backend
+    quiet_libraries()
+    use_partitioner(RunConfig())  # the sweep's partitioner on a CPU split into host devices
     if args.mode == "compile":  # the sweep's own overrides (any key), not the workload's
         return _main_compile(args)
     try:

@@ -41,7 +41,7 @@ RESULT_FILES = ("episodes.csv", "summary.json", "config.yaml", "paper_comparison
 # the results every complete run holds (COMPLETE is written after them)
 COMPLETE_FILES = ("episodes.csv", "summary.json", "config.yaml")
 # keys of the run config that do not change results (chunking, evaluation count, devices, cache)
-NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir", "logger",
+NOT_RESULTS = ("chunk_episodes", "eval_episodes", "name", "n_devices", "distributed", "compilation_cache_dir", "cpu_partitioner", "logger",
                "mlp", "ppo")
 # result options whose default is not the behaviour of the runs written before the option
 # existed: a fingerprint without the key means this value

@@ -331,6 +331,19 @@ def use_cpu_devices(n) -> None:
         pass
 
 
+def use_partitioner(run: RunConfig) -> None:
+    """On the CPU, the SPMD partitioner `run.cpu_partitioner` for the programs lowered from now
+    on (`jax_use_shardy_partitioner`; a process-wide JAX setting in the programs' cache keys, so
+    the command-line entry points call it before building a Runner; `quiet_libraries` hides
+    GSPMD's deprecation warning). Where this JAX has no GSPMD, Shardy."""
+    if jax.default_backend() != "cpu":
+        return
+    try:
+        jax.config.update("jax_use_shardy_partitioner", run.cpu_partitioner == "shardy")
+    except AttributeError:  # a JAX with Shardy only
+        pass
+
+
 def use_compilation_cache(run: RunConfig) -> None:
     """Turn on JAX's persistent compilation cache at `run.compilation_cache_dir` (None: leave it
     off), so a rerun or a run of the same shapes skips compiling. A process-wide JAX setting:
@@ -343,5 +356,15 @@ def quiet_libraries() -> None:
     """Silence the libraries' start-up chatter (JAX's platform probes, orbax's per-save lines)."""
     for name in ("absl", "jax._src.xla_bridge", "jax._src.compiler", "orbax"):
         logging.getLogger(name).setLevel(logging.ERROR)
-    os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
+    # C++ warnings off (XLA's and GSPMD's), errors kept, unless TF_CPP_MIN_LOG_LEVEL asks for
+    # another level than "1", the one JAX sets when imported; jaxlib read it when it loaded, so its
+    # C++ logging takes the level now
+    if os.environ.get("TF_CPP_MIN_LOG_LEVEL", "1") == "1":
+        os.environ["TF_CPP_MIN_LOG_LEVEL"] = "2"
+    try:
+        from jax._src.lib import utils
+
+        utils.absl_set_min_log_level(int(os.environ["TF_CPP_MIN_LOG_LEVEL"]))
+    except (ImportError, AttributeError, ValueError):
+        pass
     os.environ.setdefault("GRPC_VERBOSITY", "ERROR")
