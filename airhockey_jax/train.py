@@ -18,7 +18,9 @@ same keys:
 * auto-reset (default): one `lax.while_loop` over control steps per chunk; when both trials of
   an update have ended, that seed applies its update and starts its next pair at once, so a
   seed waits only for the longer of its own two trials, never for the time limit or for other
-  lanes. It gives the fixed schedule's results (same keys per episode and step).
+  lanes. It gives the fixed schedule's results (same keys per episode and step). The loop
+  runs over a batch of lanes at once (`chunk_lanes`, the sweep's form: one predicate, the lanes'
+  step under one `vmap`); `run` and `chunk` are it on a batch of one lane.
 
 `init` and `run` expose the loop in chunks for checkpointing: running n chunks of k updates
 gives exactly the result of one run of n k updates. `chunk` is the sweep's one program: the
@@ -188,6 +190,7 @@ class TrainFns(NamedTuple):
     train: Callable  # (key, condition) -> (state, metrics)   all cfg.n_updates
     episode: Callable  # (weights, reservoir, condition, key, greedy=False) -> (Tally, RuleState, (Transition, Decision))
     chunk: Callable  # (state, condition, n_updates, n_eval, eval_key, evaluating) -> (state, metrics, Evaluation)
+    chunk_lanes: Callable  # `chunk` of a batch of lanes (states and conditions on axis 0; the sweep's program)
 
 
 def vary_with(tree, ref):
@@ -200,17 +203,9 @@ def vary_with(tree, ref):
     return jax.tree.map(lambda x: jnp.where(varies, x, x), tree)
 
 
-def make_train(cfg: TrainConfig, lane_axis: str | None = None) -> TrainFns:
+def make_train(cfg: TrainConfig) -> TrainFns:
     """The trainer's pure functions for `cfg`, validated here, where its program is built (the
-    env, the agent and the run's length; nothing below validates again).
-
-    `lane_axis`: the name of the `vmap` axis the caller batches lanes over
-    (`jax.vmap(..., axis_name=lane_axis)`; `run` and `chunk` then run only under it). Given, the
-    auto-reset loop runs while any lane of the batch is unfinished, one predicate for all of them
-    (`lax.psum` over the axis), and a finished lane's further steps change none of its results;
-    without it the loop's predicate is per lane, and JAX's batching of a `while_loop` with a
-    batched predicate selects the whole carry between the step's result and the last at every
-    step. The same results either way."""
+    env, the agent and the run's length; nothing below validates again)."""
     cfg.validate()
     env = AirHockeyEnv(cfg.env)
     agent = Agent(cfg.agent, cfg.env.control_dt_s)
@@ -305,19 +300,23 @@ def make_train(cfg: TrainConfig, lane_axis: str | None = None) -> TrainFns:
         reservoir = res.formed(state.reservoir)  # once a run: the reservoir does not learn
         return jax.lax.scan(lambda s, _: update(s, condition, reservoir), state, None, length=n_updates)
 
-    def run_auto_reset(state: TrainState, condition: Condition, n_updates: int, n_eval: int = 0, eval_key=None,
+    def run_auto_reset(states: TrainState, conditions: Condition, n_updates: int, n_eval: int = 0, eval_key=None,
                        evaluating=False):
-        """The auto-reset loop. Training: n_updates updates. `evaluating` (a traced bool, the same
-        for every lane): n_eval episodes with the state's weights fixed instead, in pairs of
+        """The auto-reset loop over a batch of lanes (every leaf's axis 0 a lane): one
+        `while_loop` whose body is the lanes' step under one `vmap`, run while any lane is
+        unfinished; a lane that finished first steps on with its results masked. (A `vmap` of a
+        per-lane loop would select each lane's whole carry at every step: JAX's lowering of a
+        batched predicate.) Training: n_updates updates a lane. `evaluating` (a traced bool, the
+        same for every lane): n_eval episodes a lane with its weights fixed instead, in pairs of
         trials_per_update; episode j's trial key is the j-th of `split(eval_key, n_eval)`, as in
-        `episode`, and its per-step records are kept (`Evaluation`); the state is returned as given."""
+        `episode`, and its per-step records are kept (`Evaluation`); the states are returned as given."""
         k = k_trials
         n_pairs = -(-n_eval // k)
         start_trials = jax.vmap(trial_start, (0, None, None, None))
         eval_keys = jax.random.split(eval_key, n_eval) if n_eval else None
-        reservoir = res.formed(state.reservoir)  # once a chunk: the reservoir does not learn
+        last = jnp.where(evaluating, n_pairs, n_updates)
 
-        def new_pair(st, p):
+        def new_pair(st, p, condition: Condition, reservoir: res.ReservoirParams):
             """Pair p's trials: its update's trial keys, or when evaluating episodes p k .. p k + k - 1."""
             key, keys = trial_keys(st)
             if n_eval:
@@ -334,11 +333,15 @@ def make_train(cfg: TrainConfig, lane_axis: str | None = None) -> TrainFns:
             row = jnp.where(both, p, n_pairs)
             return ev.replace(summary=jax.tree.map(lambda m, v: m.at[row].set(v, mode="drop"), ev.summary, tally))
 
-        last = jnp.where(evaluating, n_pairs, n_updates)
+        def lane_start(state: TrainState, condition: Condition):
+            reservoir = res.formed(state.reservoir)  # once a chunk: the reservoir does not learn
+            carry = (state, new_pair(state, 0, condition, reservoir), tallies(n_updates), no_evaluation(n_eval),
+                     jnp.zeros((), jnp.int32))
+            return vary_with(carry, jax.random.key_data(state.key)[0]), reservoir
 
-        def body(carry):
+        def lane_step(carry, condition: Condition, reservoir: res.ReservoirParams):
             st, pair, metrics, ev, i = carry
-            active = i < last  # False only for a lane that finished before others of its batch (`lane_axis`)
+            active = i < last  # False for a lane that finished before others of its batch
             trials, out = jax.vmap(lambda c, t, k: loop_body(k, st.weights, reservoir, condition)(c, t))(
                 pair.trials, pair.t, pair.k_steps)
             both = trials.episode.ended.all()
@@ -351,22 +354,25 @@ def make_train(cfg: TrainConfig, lane_axis: str | None = None) -> TrainFns:
             metrics2 = jax.tree.map(lambda m, v: m.at[i].set(v), metrics, tally)
             learned = both & jnp.logical_not(evaluating) & active
             st = tree_where(learned, st2, st)
-            return (st, tree_where(both, new_pair(st, i + 1), pair), tree_where(learned, metrics2, metrics), ev,
-                    i + (both & active).astype(jnp.int32))
+            return (st, tree_where(both, new_pair(st, i + 1, condition, reservoir), pair),
+                    tree_where(learned, metrics2, metrics), ev, i + (both & active).astype(jnp.int32))
 
-        def unfinished(carry):
-            going = carry[4] < last
-            return going if lane_axis is None else jax.lax.psum(going.astype(jnp.int32), lane_axis) > 0
+        carry, reservoirs = jax.vmap(lane_start)(states, conditions)
+        states, _, metrics, ev, _ = jax.lax.while_loop(lambda c: (c[4] < last).any(),
+                                                       lambda c: jax.vmap(lane_step)(c, conditions, reservoirs), carry)
+        return states, metrics, ev
 
-        carry = vary_with((state, new_pair(state, 0), tallies(n_updates), no_evaluation(n_eval), jnp.zeros((), jnp.int32)),
-                          jax.random.key_data(state.key)[0])
-        state, _, metrics, ev, _ = jax.lax.while_loop(unfinished, body, carry)
-        return state, metrics, ev
+    def one_lane(f):
+        """A function of lanes (`run_auto_reset`) on one lane: a batch of one."""
+        def g(state, condition, *args):
+            add = lambda tree: jax.tree.map(lambda x: x[None], tree)
+            return jax.tree.map(lambda x: x[0], f(add(state), add(condition), *args))
+        return g
 
     def run(state: TrainState, condition: Condition, n_updates: int):
         """n_updates updates; metrics arrays are (n_updates, trials_per_update), by `Tally` field."""
         if cfg.auto_reset:
-            state, metrics, _ = run_auto_reset(state, condition, n_updates)
+            state, metrics, _ = one_lane(run_auto_reset)(state, condition, n_updates)
         else:
             state, metrics = run_fixed(state, condition, n_updates)
         return state, dict(metrics.items())
@@ -378,7 +384,7 @@ def make_train(cfg: TrainConfig, lane_axis: str | None = None) -> TrainFns:
         auto-reset loop shares its step between the two; the fixed schedule branches (`lax.cond`)
         between `run` and `episode`s, so there the step compiles twice."""
         if cfg.auto_reset:
-            state, metrics, ev = run_auto_reset(state, condition, n_updates, n_eval, eval_key, evaluating)
+            state, metrics, ev = one_lane(run_auto_reset)(state, condition, n_updates, n_eval, eval_key, evaluating)
             return state, dict(metrics.items()), ev
 
         def trained(state):
@@ -396,7 +402,15 @@ def make_train(cfg: TrainConfig, lane_axis: str | None = None) -> TrainFns:
 
         return jax.lax.cond(evaluating, evaluated, trained, state)
 
+    def chunk_lanes(states: TrainState, conditions: Condition, n_updates: int, n_eval: int, eval_key, evaluating):
+        """`chunk` of a batch of lanes: the auto-reset loop over all of them at once (`run_auto_reset`);
+        the fixed schedule, `chunk` vmapped."""
+        if cfg.auto_reset:
+            states, metrics, ev = run_auto_reset(states, conditions, n_updates, n_eval, eval_key, evaluating)
+            return states, dict(metrics.items()), ev
+        return jax.vmap(chunk, (0, 0, None, None, None, None))(states, conditions, n_updates, n_eval, eval_key, evaluating)
+
     def train(key, condition: Condition):
         return run(init(key, condition), condition, cfg.n_updates)
 
-    return TrainFns(init=init, run=run, train=train, episode=episode, chunk=chunk)
+    return TrainFns(init=init, run=run, train=train, episode=episode, chunk=chunk, chunk_lanes=chunk_lanes)

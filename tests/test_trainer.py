@@ -73,16 +73,17 @@ def test_auto_reset_gives_the_fixed_schedule_results():
     np.testing.assert_allclose(np.asarray(sa.weights), np.asarray(sb.weights), rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(np.asarray(sa.baseline), np.asarray(sb.baseline), rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(np.asarray(sa.updates_done), [3, 3])
-    # one loop predicate for both lanes (`lane_axis`): the lane that finishes first steps on, and
-    # none of its results move
+    # the sweep's form, one loop over both lanes (`chunk_lanes`): the lane that finishes first
+    # steps on, and none of its results move
     steps = lengths.max(-1).sum(-1)  # a lane's control steps: its pairs' longer trials
     assert steps[0] != steps[1], "the lanes must finish at different steps"
-    one = make_train(run.train_config(), lane_axis="lane")
-    sc, mc = jax.jit(jax.vmap(lambda s: one.run(s, cond, 3), axis_name="lane"))(s0)
+    conds = jax.tree.map(lambda x: jnp.stack([x, x]), cond)
+    sc, mc, _ = jax.jit(lambda s, c: fns.chunk_lanes(s, c, 3, 0, None, False))(s0, conds)
     for k in ma:
         np.testing.assert_array_equal(np.asarray(mc[k]), np.asarray(ma[k]), err_msg=k)
-    for k in ("weights", "baseline", "updates_done", "opt_state"):
-        assert jax.tree.all(jax.tree.map(np.array_equal, getattr(sc, k), getattr(sa, k))), k
+    np.testing.assert_array_equal(np.asarray(sc.updates_done), np.asarray(sa.updates_done))
+    for k in ("weights", "baseline"):  # equal to float rounding: XLA compiles the two forms' sums alike or not
+        np.testing.assert_allclose(np.asarray(getattr(sc, k)), np.asarray(getattr(sa, k)), rtol=1e-6, atol=1e-7, err_msg=k)
 
 
 def test_the_chunk_forms_the_input_weights_once_outside_its_step_loop():

@@ -48,15 +48,14 @@ def bench_run(lanes: int, n_updates: int, n_neurons: int, overrides=(), **kw) ->
                      chunk_episodes=TRIALS * n_updates, env=env, agent=agent, conditions=(LAUNCH,), **{**fields, **kw})
 
 
-def bench_trainer(run: RunConfig, lane_axis: str | None = None):
+def bench_trainer(run: RunConfig):
     """The trainer of `run` on its one condition, one device, as the profiling and lever scripts of
     experiments/benchmarks/ time it: (trainer functions, the condition, every seed's initial
-    state, the sweep's XLA options for this platform); `lane_axis` as `make_train`'s (the
-    sweep's `runner.LANE_AXIS`: the caller vmaps its lanes under that name)."""
+    state, the sweep's XLA options for this platform)."""
     from airhockey_jax.running.runner import compiler_options
     from airhockey_jax.train import conditions_pytree, make_train
 
-    fns = make_train(run.train_config(), lane_axis)
+    fns = make_train(run.train_config())
     cond = jax.tree.map(lambda x: x[0], conditions_pytree(run))
     keys = jax.random.split(jax.random.key(0), run.n_seeds)
     state = jax.jit(jax.vmap(fns.init, (0, None)))(keys, cond)

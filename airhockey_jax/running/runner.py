@@ -116,11 +116,6 @@ def compiler_options(run: RunConfig, platform: str) -> tuple:
             + ((("xla_backend_optimization_level", level),) if level else ()))
 
 
-# the vmap axis the chunk batches its lanes over (`make_train`'s lane_axis: the auto-reset loop's
-# one predicate for all of a device's lanes)
-LANE_AXIS = "lane"
-
-
 @functools.lru_cache(maxsize=8)
 def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devices: tuple,
               options: tuple = ()) -> Programs:
@@ -128,7 +123,7 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
     devices and XLA options (`compiler_options`): the values that fix the programs (seeds,
     conditions and rule values are arguments). Runs that share them in one process share the
     traced programs as well as XLA's compiled ones (JAX's persistent cache keeps only the latter)."""
-    fns = make_train(cfg, lane_axis=LANE_AXIS)
+    fns = make_train(cfg)
     jit = functools.partial(jax.jit, compiler_options=dict(options) or None)
     mesh = Mesh(np.array(devices), ("lanes",))
     lanes = NamedSharding(mesh, P("lanes"))
@@ -140,13 +135,13 @@ def _programs(cfg: TrainConfig, updates_per_chunk: int, eval_episodes: int, devi
     # training and evaluation are the two modes of one program (`TrainFns.chunk`): the control
     # step is traced, batched and compiled once
     def train_chunk(state, cond, key, evaluating):
-        return fns.chunk(state, cond, updates_per_chunk, eval_episodes, key, evaluating)
+        return fns.chunk_lanes(state, cond, updates_per_chunk, eval_episodes, key, evaluating)
 
     # several devices: a shard_map, so each device runs the loop over its own lanes with no
     # collective inside it (the lanes are independent; under plain jit the auto-reset
     # while_loop's predicate and its per-lane metric writes would be cross-device operations
-    # at every control step). One device: the plain vmapped program.
-    chunk = jax.vmap(train_chunk, (0, 0, None, None), axis_name=LANE_AXIS)
+    # at every control step). One device: the lanes' program itself.
+    chunk = train_chunk  # the lanes' one loop (`TrainFns.chunk_lanes`)
     if len(devices) > 1:
         chunk = jax.shard_map(chunk, mesh=mesh, in_specs=(P("lanes"), P("lanes"), P(), P()), out_specs=P("lanes"),
                               check_vma=False)

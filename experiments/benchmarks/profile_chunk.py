@@ -29,9 +29,9 @@ import tempfile
 import time
 
 import jax
+import jax.numpy as jnp
 
 from airhockey_jax.benchmarks.workload import bench_run, bench_trainer
-from airhockey_jax.running.runner import LANE_AXIS
 
 
 def frames_of(hlo: str) -> dict:
@@ -109,15 +109,18 @@ def main() -> None:
     ap.add_argument("--neurons", type=int, default=1020)
     ap.add_argument("--top", type=int, default=20)
     args = ap.parse_args()
-    fns, cond, state, options = bench_trainer(bench_run(args.lanes, 1, args.neurons), LANE_AXIS)
-    f = jax.jit(jax.vmap(lambda s: fns.run(s, cond, 1), axis_name=LANE_AXIS), compiler_options=options)  # the sweep's form
-    compiled = f.lower(state).compile()
-    jax.block_until_ready(compiled(state))
+    fns, cond, state, options = bench_trainer(bench_run(args.lanes, 1, args.neurons))
+    n = jax.tree.leaves(state)[0].shape[0]
+    conds = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *x.shape)), cond)
+    # the sweep's form: one loop over the lanes (`chunk_lanes`), training
+    f = jax.jit(lambda s, c: fns.chunk_lanes(s, c, 1, 0, None, False)[:2], compiler_options=options)
+    compiled = f.lower(state, conds).compile()
+    jax.block_until_ready(compiled(state, conds))
     where = frames_of(compiled.as_text())
     out_dir = tempfile.mkdtemp()
     with jax.profiler.trace(out_dir, create_perfetto_trace=True):
         t0 = time.perf_counter()
-        jax.block_until_ready(compiled(state))
+        jax.block_until_ready(compiled(state, conds))
         wall = time.perf_counter() - t0
     trace = glob.glob(os.path.join(out_dir, "plugins", "profile", "*", "perfetto_trace.json.gz"))[0]
     events = json.load(gzip.open(trace))
