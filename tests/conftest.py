@@ -1,11 +1,14 @@
 import os
 
 # the tests' programs compile as the sweep's do on the CPU (`RunConfig.xla_cpu_fusion_emitters`),
-# but at LLVM's optimisation level 0: the suite is mostly compiling, which that shortens; the tests
+# but at LLVM's optimisation level 0 and without XLA's two loop-invariant passes (hoisting and
+# constant sinking out of and into while loops): the suite is mostly compiling, which that
+# shortens (test_trainer and test_env: HLO passes 29.0 -> 21.3 s, LLVM 24.7 -> 21.8 s); the tests
 # check what the programs compute, and a test comparing two forms bit for bit compiles them at
 # level 1 (`tiny.BIT_FOR_BIT`), where their multiply-adds contract alike
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false --xla_cpu_use_fusion_emitters=false "
-                      "--xla_backend_optimization_level=0")
+                      "--xla_backend_optimization_level=0 "
+                      "--xla_disable_hlo_passes=while-loop-invariant-code-motion,while-loop-constant-sinking")
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import dataclasses
