@@ -363,7 +363,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         return states, metrics, ev
 
     def one_lane(f):
-        """A function of lanes (`run_auto_reset`) on one lane: a batch of one."""
+        """A function of lanes (`run_auto_reset`, `chunk_lanes`) on one lane: a batch of one."""
         def g(state, condition, *args):
             add = lambda tree: jax.tree.map(lambda x: x[None], tree)
             return jax.tree.map(lambda x: x[0], f(add(state), add(condition), *args))
@@ -384,8 +384,7 @@ def make_train(cfg: TrainConfig) -> TrainFns:
         auto-reset loop shares its step between the two; the fixed schedule branches (`lax.cond`)
         between `run` and `episode`s, so there the step compiles twice."""
         if cfg.auto_reset:
-            state, metrics, ev = one_lane(run_auto_reset)(state, condition, n_updates, n_eval, eval_key, evaluating)
-            return state, dict(metrics.items()), ev
+            return one_lane(chunk_lanes)(state, condition, n_updates, n_eval, eval_key, evaluating)
 
         def trained(state):
             state, metrics = run(state, condition, n_updates)

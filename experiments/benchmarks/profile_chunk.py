@@ -109,9 +109,9 @@ def main() -> None:
     ap.add_argument("--neurons", type=int, default=1020)
     ap.add_argument("--top", type=int, default=20)
     args = ap.parse_args()
-    fns, cond, state, options = bench_trainer(bench_run(args.lanes, 1, args.neurons))
-    n = jax.tree.leaves(state)[0].shape[0]
-    conds = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *x.shape)), cond)
+    run = bench_run(args.lanes, 1, args.neurons)
+    fns, cond, state, options = bench_trainer(run)
+    conds = jax.tree.map(lambda x: jnp.broadcast_to(x, (run.n_seeds, *x.shape)), cond)  # a seed's lane each
     # the sweep's form: one loop over the lanes (`chunk_lanes`), training
     f = jax.jit(lambda s, c: fns.chunk_lanes(s, c, 1, 0, None, False)[:2], compiler_options=options)
     compiled = f.lower(state, conds).compile()
