@@ -54,21 +54,23 @@ def position(plan: Plan, s: jnp.ndarray) -> jnp.ndarray:
     return out
 
 
+def second_order(f, s: jnp.ndarray):
+    """(f(s), f'(s), f''(s)) of a function of time, from one nested `jax.jvp`: the outer jvp's
+    primal outputs are the inner one's (f, f'), its tangent of f' is f'' (a separate first-order
+    jvp would trace f and f' a second time for the same numbers)."""
+    one = jnp.ones_like(s)
+    (value, first), (_, second) = jax.jvp(lambda t: jax.jvp(f, (t,), (one,)), (s,), (one,))
+    return value, first, second
+
+
 def task_state(plan: Plan, s: jnp.ndarray):
     """(position, velocity, acceleration) of the plan at time s."""
-    f = lambda t: position(plan, t)
-    pos, vel = jax.jvp(f, (s,), (jnp.ones_like(s),))
-    _, acc = jax.jvp(lambda t: jax.jvp(f, (t,), (jnp.ones_like(t),))[1], (s,), (jnp.ones_like(s),))
-    return pos, vel, acc
+    return second_order(lambda t: position(plan, t), s)
 
 
 def joint_command(plan: Plan, s: jnp.ndarray, arm: ArmConfig):
     """(q_d, qd_d, qdd_d): IK of the spline and its first two time derivatives at plan time s."""
-    g = lambda t: arm_lib.inverse_kinematics(position(plan, t), arm)
-    one = jnp.ones_like(s)
-    q, qd = jax.jvp(g, (s,), (one,))
-    _, qdd = jax.jvp(lambda t: jax.jvp(g, (t,), (one,))[1], (s,), (one,))
-    return q, qd, qdd
+    return second_order(lambda t: arm_lib.inverse_kinematics(position(plan, t), arm), s)
 
 
 def replan(plan: Plan, target: jnp.ndarray, duration_s: jnp.ndarray, arm: ArmConfig) -> Plan:
