@@ -116,15 +116,15 @@ def test_planar_env_runs_the_jax_backends_episodes(mjx_launches, env_cfg):
     np.testing.assert_allclose(b["obs"], a["obs"], atol=2e-4)
 
 
-def test_warp_backend_runs_the_jax_backends_episodes(mjx_launches, env_cfg):
+def test_warp_backend_runs_the_jax_backends_episodes(mjx_launches, env_cfg, monkeypatch):
     """`env.mjx_impl=warp` (MJX's MuJoCo Warp kernels) against MJX's JAX pipeline: the arm's
     block of Warp's sparse M(q) is MuJoCo's, and a lateral launch struck at step 8 and the shot
     off the far side rim that the stroke misses follow the same trajectories."""
     warp = pytest.importorskip("warp")
     # Warp's CPU kernels built at -O0 (Warp's CPU default -O2), as the suite's programs compile at
-    # LLVM's level 0: with an empty kernel cache (a fresh machine) they compile in about half the
-    # time, and they compute the same episodes (experiments/benchmarks/README.md)
-    warp.config.optimization_level = 0
+    # LLVM's level 0: with an empty kernel cache (a fresh machine) the test takes about 30 s
+    # instead of 41 s, and the kernels compute the same episodes (experiments/benchmarks/README.md)
+    monkeypatch.setattr(warp.config, "optimization_level", 0)
     warp_env = AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="warp", warp_max_lanes=2))
     m = warp_env.mj_model
     d = mujoco.MjData(m)
