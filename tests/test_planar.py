@@ -80,8 +80,10 @@ def test_planar_step_is_mjx_step_in_float64(env_cfg, cone, grouped):
     assert qacc.dtype == jnp.float64
     np.testing.assert_allclose(arm_mass, full_m[:, :3, :3], rtol=1e-12)
     np.testing.assert_allclose(arm_bias, ref.qfrc_bias[:, :3], rtol=1e-9, atol=1e-12)
-    scale = 1.0 + np.abs(np.asarray(ref.qacc)).max(-1, keepdims=True)
-    np.testing.assert_allclose(qacc / scale, ref.qacc / scale, atol=1e-9)
+    # in numpy: a jax array's division outside the float64 context above would round to float32
+    qacc, ref_qacc = np.asarray(qacc), np.asarray(ref.qacc)
+    scale = 1.0 + np.abs(ref_qacc).max(-1, keepdims=True)
+    np.testing.assert_allclose(qacc / scale, ref_qacc / scale, atol=1e-9)
     np.testing.assert_allclose(qvel, ref.qvel, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(qpos, ref.qpos, rtol=1e-12, atol=1e-12)
 
