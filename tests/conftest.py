@@ -27,6 +27,20 @@ from airhockey_jax.config import EnvConfig
 from airhockey_jax.task.env import AirHockeyEnv
 
 
+# The files that take longest (wall seconds at b2ef955, `experiments/benchmarks/suite_stages.py`), run
+# first: `--dist loadfile` hands each of the two workers whole files in collection order
+# (pyproject's `--no-loadscope-reorder`), so longest first ends the workers together; the other
+# files follow in pytest's order.
+LONGEST_FIRST = ("test_planar", "test_trainer", "test_learning", "test_env", "test_reservoir", "test_rundir",
+                 "test_ppo", "test_table", "test_outputs", "test_sharding", "test_baselines", "test_gymnax_env",
+                 "test_rule")
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.stem, len(rank)))  # stable: a file's tests keep their order
+
+
 @pytest.fixture(scope="module")
 def tiny():
     """The plumbing tests' tiny run (tiny.py), its trainer functions and stacked conditions."""
