@@ -263,6 +263,15 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
     return state, jnp.where(overflow, jnp.nan, counts)
 
 
+def _entry(x, t: int, k: int):
+    """x[..., t, k, None] in lax's ops (the slice, squeeze and broadcast jnp's index gives): the
+    fused window takes T x K of them, and jnp's index traces several times slower."""
+    nd = x.ndim
+    entry = jax.lax.slice(x, (0,) * (nd - 2) + (t, k), x.shape[:-2] + (t + 1, k + 1))
+    entry = jax.lax.squeeze(entry, (nd - 2, nd - 1))
+    return jax.lax.broadcast_in_dim(entry, entry.shape + (1,), tuple(range(nd - 2)))
+
+
 def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,
                 factors: StepFactors, synapses=None):
     """`neuron_step` over T steps (noise_pA (T, N) or None), written out as one expression whose
@@ -277,14 +286,16 @@ def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams,
 
     def steps(s, x, noise, syn, p, f):
         counts = jnp.zeros_like(s.i_mem_pA)
+        if syn is not None:
+            m, w = syn
+            rows = [m[..., k, :].astype(x.dtype) for k in range(m.shape[-2])]  # m_k (N,), taken once a window
         for t in range(x.shape[-2]):
             if syn is None:
                 i_in = x[..., t, :]
             else:
-                m, w = syn
-                i_in = x[..., t, 0, None] * m[..., 0, :].astype(x.dtype)
-                for k in range(1, m.shape[-2]):
-                    i_in = i_in + x[..., t, k, None] * m[..., k, :].astype(x.dtype)
+                i_in = _entry(x, t, 0) * rows[0]
+                for k in range(1, len(rows)):
+                    i_in = i_in + _entry(x, t, k) * rows[k]
                 i_in = jax.lax.reduce_precision(i_in * w, 8, 23)  # rounded here, as input_current: no FMA across
             s, spikes = neuron_step(s, i_in, p, cfg, 0.0 if noise is None else noise[..., t, :], f)
             counts = counts + spikes
