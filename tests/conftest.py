@@ -14,17 +14,20 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 import dataclasses
 import tempfile
 
-import jax
 import pytest
 
-# Tests compile many small programs that are the same computation built anew; a persistent
-# compilation cache lets each be compiled once per pytest run.
-jax.config.update("jax_compilation_cache_dir", os.path.join(tempfile.gettempdir(), "airhockey_jax_test_xla_cache"))
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
-from airhockey_jax.config import EnvConfig
-from airhockey_jax.task.env import AirHockeyEnv
+def pytest_configure(config):
+    """Tests compile many small programs that are the same computation built anew; a persistent
+    compilation cache lets each be compiled once per pytest run. Not in xdist's controller, which
+    runs no test: it imports no JAX (2.3 s), so its workers start that much sooner."""
+    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
+        return
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", os.path.join(tempfile.gettempdir(), "airhockey_jax_test_xla_cache"))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
 # The files that take longest (wall seconds at b2ef955, `experiments/benchmarks/suite_stages.py`), run
@@ -54,15 +57,21 @@ def tiny():
 
 @pytest.fixture(scope="package")
 def env_cfg():
+    from airhockey_jax.config import EnvConfig
+
     return EnvConfig()
 
 
 @pytest.fixture(scope="package")
 def env(env_cfg):
+    from airhockey_jax.task.env import AirHockeyEnv
+
     return AirHockeyEnv(env_cfg)
 
 
 @pytest.fixture(scope="package")
 def mjx_env(env_cfg):
     """The default table stepped by MJX's JAX pipeline: the reference the other backends meet."""
+    from airhockey_jax.task.env import AirHockeyEnv
+
     return AirHockeyEnv(dataclasses.replace(env_cfg, mjx_impl="jax"))
