@@ -20,7 +20,7 @@ import pytest
 def pytest_configure(config):
     """Tests compile many small programs that are the same computation built anew; a persistent
     compilation cache lets each be compiled once per pytest run. Not in xdist's controller, which
-    runs no test: it imports no JAX (2.3 s), so its workers start that much sooner."""
+    runs no test: it imports no JAX, so its workers start without waiting for that import."""
     if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
         return
     import jax
@@ -30,8 +30,8 @@ def pytest_configure(config):
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
-# The files that take longest (wall seconds at b2ef955, `experiments/benchmarks/suite_stages.py`), run
-# first: `--dist loadfile` hands each of the two workers whole files in collection order
+# The files that take longest (their wall time in `experiments/benchmarks/suite_stages.py`'s report),
+# run first: `--dist loadfile` hands each of the two workers whole files in collection order
 # (pyproject's `--no-loadscope-reorder`), so longest first ends the workers together; the other
 # files follow in pytest's order.
 LONGEST_FIRST = ("test_planar", "test_trainer", "test_learning", "test_env", "test_reservoir", "test_rundir",
