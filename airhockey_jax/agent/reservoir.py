@@ -264,12 +264,10 @@ def run_window(state: NeuronState, in_spikes, params: ReservoirParams, cfg: Rese
 
 
 def _entry(x, t: int, k: int):
-    """x[..., t, k, None] in lax's ops (the slice, squeeze and broadcast jnp's index gives): the
-    fused window takes T x K of them, and jnp's index traces several times slower."""
-    nd = x.ndim
-    entry = jax.lax.slice(x, (0,) * (nd - 2) + (t, k), x.shape[:-2] + (t + 1, k + 1))
-    entry = jax.lax.squeeze(entry, (nd - 2, nd - 1))
-    return jax.lax.broadcast_in_dim(entry, entry.shape + (1,), tuple(range(nd - 2)))
+    """x[..., t, k, None] as lax's slice and reshape: the fused window takes T x K of them, and
+    jnp's index (a slice, a squeeze and a broadcast) traces several times slower."""
+    entry = jax.lax.slice(x, (0,) * (x.ndim - 2) + (t, k), x.shape[:-2] + (t + 1, k + 1))
+    return jax.lax.reshape(entry, x.shape[:-2] + (1,))
 
 
 def fused_steps(state: NeuronState, per_step, noise_pA, params: ReservoirParams, cfg: ReservoirConfig,
