@@ -21,6 +21,8 @@ def pytest_configure(config):
     """Tests compile many small programs that are the same computation built anew; a persistent
     compilation cache lets each be compiled once per pytest run. Not in xdist's controller, which
     runs no test: it imports no JAX, so its workers start without waiting for that import."""
+    if hasattr(config.option, "loadscopereorder"):  # xdist: `--dist loadfile` keeps LONGEST_FIRST's order
+        config.option.loadscopereorder = False
     if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
         return
     import jax
@@ -32,7 +34,7 @@ def pytest_configure(config):
 
 # The files that take longest (their wall time in `experiments/benchmarks/suite_stages.py`'s report),
 # run first: `--dist loadfile` hands each of the two workers whole files in collection order
-# (pyproject's `--no-loadscope-reorder`), so longest first ends the workers together; the other
+# (`pytest_configure` turns off xdist's reordering), so longest first ends the workers together; the other
 # files follow in pytest's order.
 LONGEST_FIRST = ("test_planar", "test_trainer", "test_learning", "test_env", "test_reservoir", "test_rundir",
                  "test_ppo", "test_table", "test_outputs", "test_sharding", "test_baselines", "test_gymnax_env",
