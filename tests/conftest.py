@@ -21,8 +21,6 @@ def pytest_configure(config):
     """Tests compile many small programs that are the same computation built anew; a persistent
     compilation cache lets each be compiled once per pytest run. Not in xdist's controller, which
     runs no test: it imports no JAX, so its workers start without waiting for that import."""
-    if hasattr(config.option, "loadscopereorder"):  # xdist: `--dist loadfile` keeps LONGEST_FIRST's order
-        config.option.loadscopereorder = False
     if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
         return
     import jax
@@ -30,20 +28,6 @@ def pytest_configure(config):
     jax.config.update("jax_compilation_cache_dir", os.path.join(tempfile.gettempdir(), "airhockey_jax_test_xla_cache"))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-
-
-# The files that take longest (their wall time in `experiments/benchmarks/suite_stages.py`'s report),
-# run first: `--dist loadfile` hands each of the two workers whole files in collection order
-# (`pytest_configure` turns off xdist's reordering), so longest first ends the workers together; the other
-# files follow in pytest's order.
-LONGEST_FIRST = ("test_planar", "test_trainer", "test_learning", "test_env", "test_reservoir", "test_rundir",
-                 "test_ppo", "test_table", "test_outputs", "test_sharding", "test_baselines", "test_gymnax_env",
-                 "test_rule")
-
-
-def pytest_collection_modifyitems(items):
-    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.stem, len(rank)))  # stable: a file's tests keep their order
 
 
 @pytest.fixture(scope="module")
