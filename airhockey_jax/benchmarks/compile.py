@@ -65,16 +65,22 @@ def bench_compile(run, programs=PROGRAMS) -> tuple[list, dict]:
     runner = Runner(run)
     build_s = time.perf_counter() - t0
     fns = piece_fns(runner)
-    shapes = jax.eval_shape(runner.init, runner.keys, runner.conditions)
     batched = lambda tree: jax.tree.map(lambda a: jax.ShapeDtypeStruct((runner.n_lanes, *a.shape), a.dtype), tree)
-    sweep = {"init_lane": lambda: (runner.init, runner.keys, runner.conditions),
-             "train_chunk": lambda: (runner.chunk, shapes, runner.conditions, runner.eval_key, runner.training)}
+    sweep = sweep_programs(runner)
     rows = []
     for name in programs:
-        jitted, *args = sweep[name]() if name in sweep else (jax.jit(jax.vmap(fns[name][0])), *batched(fns[name][1]))
+        jitted, *args = sweep[name] if name in sweep else (jax.jit(jax.vmap(fns[name][0])), *batched(fns[name][1]))
         rows.append(_stages(name, jitted, *args))
     sizes = {f"{name}_eqns": count_eqns(jax.make_jaxpr(f)(*args)) for name, (f, args) in fns.items()}
     return rows, {"build_s": build_s, **sizes}
+
+
+def sweep_programs(runner: Runner) -> dict:
+    """The sweep's programs (`PROGRAMS`) as (jitted function, its arguments as the sweep passes
+    them; the chunk's state abstract, from `runner.init`'s shapes)."""
+    shapes = jax.eval_shape(runner.init, runner.keys, runner.conditions)
+    return {"init_lane": (runner.init, runner.keys, runner.conditions),
+            "train_chunk": (runner.chunk, shapes, runner.conditions, runner.eval_key, runner.training)}
 
 
 def piece_fns(runner: Runner) -> dict:

@@ -18,7 +18,7 @@ import time
 
 import jax
 
-from airhockey_jax.benchmarks.compile import count_eqns
+from airhockey_jax.benchmarks.compile import count_eqns, sweep_programs
 from airhockey_jax.running.experiment import build_run_config, compose
 from airhockey_jax.running.runner import Runner, quiet_libraries, use_partitioner
 
@@ -32,9 +32,8 @@ def main() -> None:
     quiet_libraries()
     run = build_run_config(compose([f"+experiment={args.experiment}", "compilation_cache_dir=null", *args.set])[0])
     use_partitioner(run)
-    runner = Runner(run)
-    shapes = jax.eval_shape(runner.init, runner.keys, runner.conditions)
-    trace = lambda: runner.chunk.trace(shapes, runner.conditions, runner.eval_key, runner.training)
+    chunk, *chunk_args = sweep_programs(Runner(run))["train_chunk"]
+    trace = lambda: chunk.trace(*chunk_args)
     traces, lowers = [], []
     for _ in range(args.repeats):
         jax.clear_caches()
