@@ -26,6 +26,7 @@ import os
 import sys
 
 STAGES = {"jaxpr_trace_duration": "trace", "jaxpr_to_mlir_module_duration": "lower", "backend_compile_duration": "xla"}
+COLUMNS = (*STAGES.values(), "wall")  # a report's columns: the stages, then the test's wall time
 
 _current = {"test": "between"}
 _seconds: dict = collections.defaultdict(lambda: collections.defaultdict(float))
@@ -81,7 +82,7 @@ def report(folder: str, n: int = 25) -> None:
             per_test = json.load(f)
         if not per_test:
             continue
-        total = {s: sum(t.get(s, 0.0) for t in per_test.values()) for s in (*STAGES.values(), "wall")}
+        total = {s: sum(t.get(s, 0.0) for t in per_test.values()) for s in COLUMNS}
         print(f"{worker}: " + ", ".join(f"{s} {v:.1f} s" for s, v in total.items()) + f" ({len(per_test)} tests)")
         rows += [(t.get("wall", 0.0), worker, test, t) for test, t in per_test.items()]
         files = collections.defaultdict(lambda: collections.defaultdict(float))
@@ -89,10 +90,10 @@ def report(folder: str, n: int = 25) -> None:
             for s, v in t.items():
                 files[test.split("::")[0]][s] += v
         for file, t in sorted(files.items(), key=lambda kv: -kv[1].get("wall", 0.0)):
-            print(f"  {file}: " + ", ".join(f"{s} {t.get(s, 0.0):.1f}" for s in (*STAGES.values(), "wall")))
+            print(f"  {file}: " + ", ".join(f"{s} {t.get(s, 0.0):.1f}" for s in COLUMNS))
     print("\n| test | worker | trace s | lower s | xla s | wall s |\n|---|---|---|---|---|---|")
     for _, worker, test, t in sorted(rows, reverse=True)[:n]:
-        print(f"| {test} | {worker} | " + " | ".join(f"{t.get(s, 0.0):.2f}" for s in (*STAGES.values(), "wall")) + " |")
+        print(f"| {test} | {worker} | " + " | ".join(f"{t.get(s, 0.0):.2f}" for s in COLUMNS) + " |")
     programs = collections.defaultdict(lambda: collections.defaultdict(float))
     for name in os.listdir(folder):
         if name.startswith("programs_") and name.endswith(".json"):
